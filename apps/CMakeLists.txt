@@ -1,0 +1,13 @@
+# Apps are thin: parse, call the library, print. Shared app plumbing lives in app_common.
+add_library(bayesmesh_app_common STATIC app_common.cpp)
+target_link_libraries(bayesmesh_app_common PUBLIC bayesmesh)
+
+function(bayesmesh_add_app name source)
+  add_executable(${name} ${source})
+  target_link_libraries(${name} PRIVATE bayesmesh_app_common ${ARGN})
+  install(TARGETS ${name} RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+endfunction()
+
+bayesmesh_add_app(bayesmesh_density_filter density_filter.cpp)
+bayesmesh_add_app(bayesmesh_weights weights.cpp)
+bayesmesh_add_app(bayesmesh_benchmark_filter benchmark_filter.cpp bayesmesh_synthetic)

@@ -1,0 +1,129 @@
+#include "app_common.h"
+
+#include <pcl/console/print.h>
+
+#include <sys/resource.h>
+#include <unistd.h>
+
+#include <cctype>
+#include <cerrno>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
+#include <iostream>
+#include <sstream>
+#include <stdexcept>
+
+namespace bayesmesh::app {
+
+Arguments::Arguments (int argc, char **argv, const std::vector<Option> &options)
+{
+  for (int i = 1; i < argc; ++i)
+  {
+    const std::string arg = argv[i];
+    if (arg == "-h" || arg == "--help" || arg == "-help")
+    {
+      help_ = true;
+      continue;
+    }
+    // A leading '-' followed by a digit or '.' is a negative number, hence positional.
+    const bool is_option = arg.size () > 1 && arg[0] == '-' && !(std::isdigit (arg[1]) || arg[1] == '.');
+    if (!is_option)
+    {
+      positional_.push_back (arg);
+      continue;
+    }
+    bool known = false;
+    for (const auto &o : options)
+      known = known || o.name == arg;
+    if (!known)
+      throw std::runtime_error ("unknown option '" + arg + "' (see -h)");
+    if (i + 1 >= argc)
+      throw std::runtime_error ("option '" + arg + "' needs a value");
+    values_[arg] = argv[++i];
+  }
+}
+
+double Arguments::number (const std::string &name, double fallback) const
+{
+  const auto it = values_.find (name);
+  if (it == values_.end ())
+    return fallback;
+  char *end = nullptr;
+  errno = 0;
+  const double v = std::strtod (it->second.c_str (), &end);
+  if (it->second.empty () || *end != '\0' || errno != 0 || !std::isfinite (v))
+    throw std::runtime_error ("option '" + name + "': '" + it->second + "' is not a number");
+  return v;
+}
+
+int Arguments::integer (const std::string &name, int fallback) const
+{
+  const double v = number (name, fallback);
+  if (v != static_cast<double> (static_cast<int> (v)))
+    throw std::runtime_error ("option '" + name + "': '" + values_.at (name) + "' is not a whole number");
+  return static_cast<int> (v);
+}
+
+std::string Arguments::text (const std::string &name, const std::string &fallback) const
+{
+  const auto it = values_.find (name);
+  return it == values_.end () ? fallback : it->second;
+}
+
+void printUsage (const std::string &program, const std::string &synopsis, const std::string &description,
+                 const std::vector<Option> &options)
+{
+  std::cout << "Usage: " << program << " " << synopsis << "\n\n" << description << "\n\nOptions:\n";
+  for (const auto &o : options)
+  {
+    std::string left = "  " + o.name + (o.value.empty () ? "" : " " + o.value);
+    if (left.size () < 22)
+      left.resize (22, ' ');
+    else
+      left += "  ";
+    std::cout << left << o.help;
+    if (!o.default_text.empty ())
+      std::cout << " (default: " << o.default_text << ")";
+    std::cout << "\n";
+  }
+  std::cout << "  -h                  this help\n";
+}
+
+int run (const std::function<int ()> &body)
+{
+  try
+  {
+    return body ();
+  }
+  catch (const std::exception &e)
+  {
+    std::cerr << "error: " << e.what () << std::endl;
+    return 1;
+  }
+}
+
+double peakMemoryBytes ()
+{
+  rusage usage{};
+  getrusage (RUSAGE_SELF, &usage);
+  return static_cast<double> (usage.ru_maxrss) * 1024.0;  // Linux reports KiB
+}
+
+double currentMemoryBytes ()
+{
+  std::ifstream statm ("/proc/self/statm");
+  double pages_total = 0, pages_resident = 0;
+  statm >> pages_total >> pages_resident;
+  return pages_resident * static_cast<double> (sysconf (_SC_PAGESIZE));
+}
+
+std::string formatBytes (double bytes)
+{
+  char text[32];
+  std::snprintf (text, sizeof text, "%.1f MB", bytes / 1e6);
+  return text;
+}
+
+}  // namespace bayesmesh::app

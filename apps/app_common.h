@@ -1,0 +1,67 @@
+#pragma once
+// Plumbing shared by the bayesmesh apps: PCL-tool style usage and argument parsing, timing, memory,
+// and one place that turns every failure into a one-line error and exit code 1.
+
+#include <chrono>
+#include <functional>
+#include <map>
+#include <string>
+#include <vector>
+
+namespace bayesmesh::app {
+
+struct Option
+{
+  std::string name;          // "-sigma"
+  std::string value;         // "S", or empty for a 0|1 style flag that still takes a value
+  std::string help;
+  std::string default_text;  // printed as "(default: ...)"
+};
+
+/** Parses `-name value` options (only those declared) and positional arguments. Throws std::runtime_error
+  * with a one-line message on an unknown option, a missing value or a value that is not a number. */
+class Arguments
+{
+public:
+  Arguments (int argc, char **argv, const std::vector<Option> &options);
+
+  bool help () const { return help_; }
+  const std::vector<std::string> &positional () const { return positional_; }
+  bool has (const std::string &name) const { return values_.count (name) > 0; }
+  double number (const std::string &name, double fallback) const;
+  int integer (const std::string &name, int fallback) const;
+  std::string text (const std::string &name, const std::string &fallback) const;
+
+private:
+  bool help_ = false;
+  std::vector<std::string> positional_;
+  std::map<std::string, std::string> values_;
+};
+
+void printUsage (const std::string &program, const std::string &synopsis, const std::string &description,
+                 const std::vector<Option> &options);
+
+/** Runs an app body: any exception becomes "error: <message>" on stderr and exit code 1. */
+int run (const std::function<int ()> &body);
+
+/** Peak resident memory of this process so far, and the current one, in bytes. */
+double peakMemoryBytes ();
+double currentMemoryBytes ();
+
+class Stopwatch
+{
+public:
+  Stopwatch () : start_ (std::chrono::steady_clock::now ()) {}
+  double seconds () const
+  {
+    return std::chrono::duration<double> (std::chrono::steady_clock::now () - start_).count ();
+  }
+
+private:
+  std::chrono::steady_clock::time_point start_;
+};
+
+/** "12.3 MB" */
+std::string formatBytes (double bytes);
+
+}  // namespace bayesmesh::app

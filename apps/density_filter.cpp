@@ -1,0 +1,61 @@
+// bayesmesh_density_filter: kernel-density outlier removal (paper 2.1-2.2) on a point file.
+#include "app_common.h"
+
+#include <bayesmesh/density_outlier_filter.h>
+#include <bayesmesh/point_io.h>
+
+#include <cstdio>
+
+using namespace bayesmesh;
+
+int main (int argc, char **argv)
+{
+  const std::vector<app::Option> options = {
+      {"-sigma", "S", "kernel window width; 0 = minimise the density entropy", "0"},
+      {"-ratio", "R", "threshold xi = R x mean density", "0.4"},
+      {"-negative", "0|1", "1 = write the removed points instead of the kept ones", "0"},
+      {"-k", "K", "support set size (nearest distinct neighbours)", "24"},
+      {"-threads", "N", "OpenMP threads, 0 = all cores", "0"},
+  };
+  return app::run ([&] {
+    const app::Arguments args (argc, argv, options);
+    if (args.help () || args.positional ().size () != 2)
+    {
+      app::printUsage ("bayesmesh_density_filter", "IN.{pcd,ply,xyz,txt,off} OUT.{pcd,ply} [options]",
+                       "Removes outliers by kernel density; the window width is chosen by minimising the "
+                       "density entropy (paper sections 2.1-2.2).",
+                       options);
+      return args.help () ? 0 : 1;
+    }
+    const std::string in = args.positional ()[0], out = args.positional ()[1];
+    checkWritable (out, {"pcd", "ply"});
+
+    DensityOutlierFilter<pcl::PointXYZ> filter (true);
+    filter.setSigma (args.number ("-sigma", 0.0));
+    filter.setThresholdRatio (args.number ("-ratio", 0.4));
+    filter.setNegative (args.integer ("-negative", 0) != 0);
+    filter.setNeighbours (args.integer ("-k", 24));
+    filter.setNumberOfThreads (args.integer ("-threads", 0));
+    if (filter.getNeighbours () < 1 || filter.getThresholdRatio () < 0.0)
+      throw std::runtime_error ("-k must be at least 1 and -ratio not negative");
+
+    app::Stopwatch load_time;
+    const auto cloud = loadPoints (in);
+    std::printf ("loaded %zu points from %s in %.3f s\n", cloud->size (), in.c_str (), load_time.seconds ());
+
+    app::Stopwatch filter_time;
+    pcl::PointCloud<pcl::PointXYZ> result;
+    filter.setInputCloud (cloud);
+    filter.filter (result);
+    const double seconds = filter_time.seconds ();
+    std::printf ("sigma %.6g (entropy minimum %.6g), mean density %.4g, threshold %.4g\n", filter.getSigma (),
+                 filter.getEntropyOptimalSigma (), filter.getMeanDensity (), filter.getThreshold ());
+    std::printf ("kept %zu, removed %zu of %zu points in %.3f s\n", cloud->size () - filter.getRemovedIndices ()->size (),
+                 filter.getRemovedIndices ()->size (), cloud->size (), seconds);
+    if (result.empty ())
+      throw std::runtime_error ("no point left to write");
+    savePoints (out, result);
+    std::printf ("wrote %zu points to %s\n", result.size (), out.c_str ());
+    return 0;
+  });
+}

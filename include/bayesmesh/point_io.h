@@ -1,0 +1,48 @@
+#pragma once
+
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include <pcl/PCLPointCloud2.h>
+#include <pcl/conversions.h>
+#include <pcl/point_cloud.h>
+#include <pcl/point_types.h>
+
+namespace bayesmesh {
+
+// One-line, user-facing error, e.g. "cannot read 'x.ply': not a PLY file"
+class IoError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+// Reads points from .pcd (ascii, binary, binary_compressed), .ply (ascii and binary, any vertex element
+// incl. meshes and Stanford range scans with `element range_grid`), .xyz / .txt (ASCII lines "x y z ...",
+// extra columns ignored, blank lines and '#' lines skipped) and .off (ASCII OFF/COFF/NOFF..., vertices only).
+// The extension decides the format, case-insensitive. Non-finite points are dropped; the result is
+// unorganized (height 1) and dense. Throws IoError when the file is missing, is a directory, is empty, is
+// not a well-formed file of that format (malformed lines are errors naming the line), has an unknown
+// extension, or has no finite point.
+pcl::PointCloud<pcl::PointXYZ>::Ptr loadPoints(const std::string& path);
+
+// Writes .pcd (binary) or .ply (binary) by extension, with all fields and all points (NaN ones too) of the
+// blob. Writes a temporary file in the same directory and renames it over `path`, so a failure never leaves
+// a partial or clobbered file. Throws IoError (unknown extension, directory missing or not writable, path is
+// a directory or not a regular file, empty or inconsistent cloud, write failed).
+void savePoints(const std::string& path, const pcl::PCLPointCloud2& cloud);
+
+template <typename PointT>
+void savePoints(const std::string& path, const pcl::PointCloud<PointT>& cloud)
+{
+  pcl::PCLPointCloud2 blob;
+  pcl::toPCLPointCloud2(cloud, blob);
+  savePoints(path, blob);
+}
+
+// Throws IoError if `path` cannot be written (directory missing or not writable, path is a directory or not
+// a regular file, extension not among `allowed_extensions`, compared case-insensitively, with or without the
+// leading dot), WITHOUT creating the file. Apps call it before doing any work.
+void checkWritable(const std::string& path, const std::vector<std::string>& allowed_extensions);
+
+}  // namespace bayesmesh

@@ -1,0 +1,951 @@
+// Point file reading and writing.
+//
+// Reading is done by hand for every format: PCL 1.13's readers crash (segfault on a non-PCD file named .pcd),
+// hang or exhaust memory on absurd declared counts, and silently invent (0,0,0) points (missing or double-typed
+// x/y/z, malformed ASCII lines, PLY obj_info grid larger than the vertex count). We only need x/y/z, and a
+// header must be fully checked anyway, so reading the three columns ourselves is the simpler robust option.
+// Writing goes to a temp file renamed over the target. PLY uses PCL's writer and then checks the result; binary
+// PCD uses PCL's header and our own checked stdio writes (see writePcdBinary).
+
+#include "bayesmesh/point_io.h"
+
+#include <fcntl.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <atomic>
+#include <cctype>
+#include <cerrno>
+#include <charconv>
+#include <cmath>
+#include <cstdint>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <limits>
+#include <string_view>
+
+#include <pcl/console/print.h>
+#include <pcl/io/lzf.h>
+#include <pcl/io/pcd_io.h>
+#include <pcl/io/ply_io.h>
+
+namespace bayesmesh {
+namespace {
+
+namespace fs = std::filesystem;
+
+// Thrown by the helpers below without the path; the public functions prefix "cannot read/write '<path>': ".
+struct Failure : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
+[[noreturn]] void fail(const std::string& why) { throw Failure(why); }
+
+std::string lower(std::string s)
+{
+  for (char& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return s;
+}
+
+std::string extensionOf(const std::string& path) { return fs::path(path).extension().string(); }
+
+// Keeps error messages on one line: first line only, non-printable bytes (binary garbage) replaced.
+std::string printable(std::string_view text, std::size_t max_len = 40)
+{
+  std::string out;
+  for (char c : text.substr(0, std::min(text.size(), max_len))) {
+    if (c == '\n' || c == '\r') break;
+    out += (c >= 32 && c < 127) ? c : '?';
+  }
+  if (text.size() > max_len && out.size() == max_len) out += "...";
+  return out;
+}
+
+// PCL prints its own errors to the console; the caller reports ours instead. Restores the level after.
+class QuietPcl {
+ public:
+  QuietPcl() : saved_(pcl::console::getVerbosityLevel()) { pcl::console::setVerbosityLevel(pcl::console::L_ALWAYS); }
+  ~QuietPcl() { pcl::console::setVerbosityLevel(saved_); }
+  QuietPcl(const QuietPcl&) = delete;
+  QuietPcl& operator=(const QuietPcl&) = delete;
+
+ private:
+  pcl::console::VERBOSITY_LEVEL saved_;
+};
+
+std::string readWholeFile(const std::string& path)
+{
+  std::FILE* f = std::fopen(path.c_str(), "rb");
+  if (!f) fail(std::strerror(errno));
+  std::string data;
+  std::error_code ec;
+  const auto size = fs::file_size(path, ec);
+  if (!ec) data.reserve(static_cast<std::size_t>(size));
+  char buf[1 << 16];
+  std::size_t n;
+  while ((n = std::fread(buf, 1, sizeof buf, f)) > 0) data.append(buf, n);
+  const bool bad = std::ferror(f) != 0;
+  std::fclose(f);
+  if (bad) fail("read error");
+  return data;
+}
+
+// ---------------------------------------------------------------------------------------------------------
+// Text scanning
+
+bool isBlank(char c) { return c == ' ' || c == '\t' || c == '\r' || c == '\v' || c == '\f'; }
+
+// Parses one number at `p` (leading blanks skipped) that must end at a blank or the end of the line.
+// Out-of-range values become NaN: the point is then dropped instead of the file being rejected.
+bool parseNumber(const char*& p, const char* end, double& value)
+{
+  while (p < end && isBlank(*p)) ++p;
+  const char* s = p;
+  if (s + 1 < end && *s == '+' && (std::isdigit(static_cast<unsigned char>(s[1])) || s[1] == '.')) ++s;  // from_chars rejects '+'
+  const auto [q, ec] = std::from_chars(s, end, value);
+  if (q == s || (q < end && !isBlank(*q))) return false;
+  if (ec == std::errc::result_out_of_range) value = std::numeric_limits<double>::quiet_NaN();
+  p = q;
+  return true;
+}
+
+bool parseCount(std::string_view token, std::uint64_t& n)
+{
+  const auto [q, ec] = std::from_chars(token.data(), token.data() + token.size(), n);
+  return ec == std::errc() && q == token.data() + token.size();
+}
+
+std::vector<std::string_view> splitBlanks(std::string_view line)
+{
+  std::vector<std::string_view> tokens;
+  std::size_t i = 0;
+  while (i < line.size()) {
+    while (i < line.size() && isBlank(line[i])) ++i;
+    const std::size_t start = i;
+    while (i < line.size() && !isBlank(line[i])) ++i;
+    if (i > start) tokens.push_back(line.substr(start, i - start));
+  }
+  return tokens;
+}
+
+// Walks a buffer line by line, counting lines (1-based) for error messages.
+class LineReader {
+ public:
+  explicit LineReader(std::string_view text, std::size_t first_line = 1)
+      : p_(text.data()), end_(text.data() + text.size()), line_no_(first_line - 1)
+  {
+  }
+
+  // Next line that is not blank (and not a '#' comment if `skip_comments`), leading blanks removed.
+  bool next(std::string_view& line, bool skip_comments = true)
+  {
+    while (p_ < end_) {
+      const auto* nl = static_cast<const char*>(std::memchr(p_, '\n', static_cast<std::size_t>(end_ - p_)));
+      const char* line_end = nl ? nl : end_;
+      const char* b = p_;
+      p_ = nl ? nl + 1 : end_;
+      ++line_no_;
+      while (b < line_end && isBlank(*b)) ++b;
+      if (b == line_end || (skip_comments && *b == '#')) continue;
+      line = std::string_view(b, static_cast<std::size_t>(line_end - b));
+      return true;
+    }
+    return false;
+  }
+
+  std::size_t lineNumber() const { return line_no_; }
+  const char* position() const { return p_; }  // start of the next unread line
+
+ private:
+  const char* p_;
+  const char* end_;
+  std::size_t line_no_;
+};
+
+std::string_view stripBom(std::string_view text)
+{
+  if (text.substr(0, 3) == "\xEF\xBB\xBF") text.remove_prefix(3);
+  return text;
+}
+
+// ---------------------------------------------------------------------------------------------------------
+// Output
+
+class Collector {
+ public:
+  void reserve(std::uint64_t n) { cloud_->points.reserve(static_cast<std::size_t>(n)); }
+
+  void add(double x, double y, double z)
+  {
+    ++seen_;
+    const float fx = toFloat(x), fy = toFloat(y), fz = toFloat(z);
+    if (std::isfinite(fx) && std::isfinite(fy) && std::isfinite(fz)) cloud_->points.emplace_back(fx, fy, fz);
+  }
+
+  pcl::PointCloud<pcl::PointXYZ>::Ptr finish()
+  {
+    if (seen_ == 0) fail("contains no points");
+    if (cloud_->points.empty()) fail("contains no finite points (all " + std::to_string(seen_) + " are NaN or infinite)");
+    cloud_->width = static_cast<std::uint32_t>(cloud_->points.size());
+    cloud_->height = 1;
+    cloud_->is_dense = true;
+    return cloud_;
+  }
+
+ private:
+  // Converting an out-of-range double to float is undefined behaviour; such a value is not a usable point.
+  static float toFloat(double v)
+  {
+    return std::abs(v) <= std::numeric_limits<float>::max() ? static_cast<float>(v)
+                                                            : std::numeric_limits<float>::quiet_NaN();
+  }
+
+  pcl::PointCloud<pcl::PointXYZ>::Ptr cloud_{new pcl::PointCloud<pcl::PointXYZ>};
+  std::uint64_t seen_ = 0;
+};
+
+// Reserving the declared count is only safe when the file is big enough to hold it.
+std::uint64_t plausibleCount(std::uint64_t declared, std::size_t bytes_left, std::size_t min_bytes_per_point)
+{
+  return std::min<std::uint64_t>(declared, bytes_left / std::max<std::size_t>(min_bytes_per_point, 1));
+}
+
+// ---------------------------------------------------------------------------------------------------------
+// .xyz / .txt
+
+void readXyz(std::string_view text, Collector& out)
+{
+  LineReader lines(stripBom(text));
+  std::string_view line;
+  while (lines.next(line)) {
+    const char* p = line.data();
+    const char* end = p + line.size();
+    double v[3];
+    for (double& c : v)
+      if (!parseNumber(p, end, c))
+        fail("line " + std::to_string(lines.lineNumber()) + ": expected 3 numbers (x y z), got '" + printable(line) + "'");
+    out.add(v[0], v[1], v[2]);
+  }
+}
+
+// ---------------------------------------------------------------------------------------------------------
+// .off (ASCII; vertices only)
+
+// "[ST][C][N]OFF": texture, colour and normal variants all start their vertex lines with x y z.
+bool isOffKeyword(std::string_view kw)
+{
+  if (kw.substr(0, 2) == "ST") kw.remove_prefix(2);
+  if (!kw.empty() && kw.front() == 'C') kw.remove_prefix(1);
+  if (!kw.empty() && kw.front() == 'N') kw.remove_prefix(1);
+  return kw == "OFF";
+}
+
+std::vector<std::string_view> withoutComment(std::vector<std::string_view> tokens)
+{
+  const auto hash = std::find_if(tokens.begin(), tokens.end(), [](std::string_view t) { return t.front() == '#'; });
+  tokens.erase(hash, tokens.end());
+  return tokens;
+}
+
+void readOff(std::string_view text, Collector& out)
+{
+  LineReader lines(stripBom(text));
+  std::string_view line;
+  if (!lines.next(line)) fail("not an OFF file");
+  const auto header = withoutComment(splitBlanks(line));
+  if (header.empty() || !isOffKeyword(header[0])) fail("not an OFF file (first line is '" + printable(line) + "')");
+  if (header.size() > 1 && header[1] == "BINARY") fail("binary OFF is not supported");
+
+  // The counts usually have their own line, but may follow the keyword.
+  std::vector<std::string_view> counts(header.begin() + 1, header.end());
+  if (counts.empty()) {
+    if (!lines.next(line)) fail("OFF file has no vertex count");
+    counts = withoutComment(splitBlanks(line));
+  }
+  std::uint64_t num_vertices = 0;
+  if (counts.empty() || !parseCount(counts[0], num_vertices))
+    fail("line " + std::to_string(lines.lineNumber()) + ": expected the vertex and face counts, got '" + printable(line) + "'");
+
+  out.reserve(plausibleCount(num_vertices, text.size(), 6));
+  for (std::uint64_t i = 0; i < num_vertices; ++i) {
+    if (!lines.next(line))
+      fail("file is truncated (expected " + std::to_string(num_vertices) + " vertices, found " + std::to_string(i) + ")");
+    const char* p = line.data();
+    const char* end = p + line.size();
+    double v[3];
+    for (double& c : v)
+      if (!parseNumber(p, end, c))
+        fail("line " + std::to_string(lines.lineNumber()) + ": expected a vertex (x y z), got '" + printable(line) + "'");
+    out.add(v[0], v[1], v[2]);
+  }
+}
+
+// ---------------------------------------------------------------------------------------------------------
+// Binary scalars shared by PLY and PCD
+
+enum class Scalar { I8, U8, I16, U16, I32, U32, I64, U64, F32, F64 };
+
+std::size_t sizeOf(Scalar t)
+{
+  switch (t) {
+    case Scalar::I8: case Scalar::U8: return 1;
+    case Scalar::I16: case Scalar::U16: return 2;
+    case Scalar::I32: case Scalar::U32: case Scalar::F32: return 4;
+    default: return 8;
+  }
+}
+
+bool hostIsLittleEndian()
+{
+  const std::uint16_t one = 1;
+  unsigned char first;
+  std::memcpy(&first, &one, 1);
+  return first == 1;
+}
+
+template <typename T>
+double load(const unsigned char* bytes)
+{
+  T v;
+  std::memcpy(&v, bytes, sizeof v);
+  return static_cast<double>(v);
+}
+
+// Reads one scalar; `swap` when the file's byte order is not the host's.
+double readScalar(const unsigned char* p, Scalar t, bool swap)
+{
+  unsigned char b[8];
+  const std::size_t n = sizeOf(t);
+  std::memcpy(b, p, n);
+  if (swap) std::reverse(b, b + n);
+  switch (t) {
+    case Scalar::I8: return load<std::int8_t>(b);
+    case Scalar::U8: return load<std::uint8_t>(b);
+    case Scalar::I16: return load<std::int16_t>(b);
+    case Scalar::U16: return load<std::uint16_t>(b);
+    case Scalar::I32: return load<std::int32_t>(b);
+    case Scalar::U32: return load<std::uint32_t>(b);
+    case Scalar::I64: return load<std::int64_t>(b);
+    case Scalar::U64: return load<std::uint64_t>(b);
+    case Scalar::F32: return load<float>(b);
+    default: return load<double>(b);
+  }
+}
+
+// ---------------------------------------------------------------------------------------------------------
+// .ply
+
+bool plyScalar(std::string_view name, Scalar& t)
+{
+  static const std::pair<std::string_view, Scalar> names[] = {
+      {"char", Scalar::I8},    {"int8", Scalar::I8},     {"uchar", Scalar::U8},   {"uint8", Scalar::U8},
+      {"short", Scalar::I16},  {"int16", Scalar::I16},   {"ushort", Scalar::U16}, {"uint16", Scalar::U16},
+      {"int", Scalar::I32},    {"int32", Scalar::I32},   {"uint", Scalar::U32},   {"uint32", Scalar::U32},
+      {"float", Scalar::F32},  {"float32", Scalar::F32}, {"double", Scalar::F64}, {"float64", Scalar::F64}};
+  for (const auto& [n, type] : names)
+    if (n == name) {
+      t = type;
+      return true;
+    }
+  return false;
+}
+
+struct PlyProperty {
+  std::string name;
+  Scalar type = Scalar::F32;        // of the value, or of the list items
+  bool is_list = false;
+  Scalar count_type = Scalar::U8;   // lists only
+};
+
+struct PlyElement {
+  std::string name;
+  std::uint64_t count = 0;
+  std::vector<PlyProperty> properties;
+};
+
+enum class PlyFormat { Ascii, BinaryLittle, BinaryBig };
+
+struct PlyHeader {
+  PlyFormat format = PlyFormat::Ascii;
+  std::vector<PlyElement> elements;
+  std::size_t data_offset = 0;  // first byte after "end_header\n"
+  std::size_t lines = 0;        // header lines, to number the data lines
+};
+
+PlyHeader parsePlyHeader(std::string_view text)
+{
+  if (text.substr(0, 3) != "ply" || (text.size() > 3 && text[3] != '\n' && text[3] != '\r')) fail("not a PLY file");
+  PlyHeader h;
+  LineReader lines(text);
+  std::string_view line;
+  lines.next(line, false);  // the magic line
+  bool has_format = false;
+  while (lines.next(line, false)) {
+    const auto t = splitBlanks(line);
+    const auto bad_line = [&](const std::string& why) {
+      fail("bad PLY header, line " + std::to_string(lines.lineNumber()) + ": " + why + " ('" + printable(line) + "')");
+    };
+    if (t[0] == "comment" || t[0] == "obj_info") continue;
+    if (t[0] == "format") {
+      if (t.size() < 2) bad_line("missing format");
+      if (t[1] == "ascii") h.format = PlyFormat::Ascii;
+      else if (t[1] == "binary_little_endian") h.format = PlyFormat::BinaryLittle;
+      else if (t[1] == "binary_big_endian") h.format = PlyFormat::BinaryBig;
+      else bad_line("unknown format");
+      has_format = true;
+    } else if (t[0] == "element") {
+      PlyElement e;
+      if (t.size() != 3 || !parseCount(t[2], e.count)) bad_line("expected 'element NAME COUNT'");
+      e.name = std::string(t[1]);
+      h.elements.push_back(std::move(e));
+    } else if (t[0] == "property") {
+      if (h.elements.empty()) bad_line("property before any element");
+      PlyProperty p;
+      if (t.size() == 5 && t[1] == "list") {
+        p.is_list = true;
+        if (!plyScalar(t[2], p.count_type) || !plyScalar(t[3], p.type)) bad_line("unknown type");
+        p.name = std::string(t[4]);
+      } else if (t.size() == 3) {
+        if (!plyScalar(t[1], p.type)) bad_line("unknown type");
+        p.name = std::string(t[2]);
+      } else {
+        bad_line("expected 'property TYPE NAME' or 'property list TYPE TYPE NAME'");
+      }
+      h.elements.back().properties.push_back(std::move(p));
+    } else if (t[0] == "end_header") {
+      if (!has_format) fail("bad PLY header: no format line");
+      h.data_offset = static_cast<std::size_t>(lines.position() - text.data());
+      h.lines = lines.lineNumber();
+      return h;
+    } else {
+      bad_line("unknown keyword");
+    }
+  }
+  fail("bad PLY header: no end_header");
+}
+
+// For each property of the vertex element: 0/1/2 if it is x/y/z, -1 otherwise.
+std::vector<int> plyXyzSlots(const PlyElement& vertex)
+{
+  std::vector<int> slots(vertex.properties.size(), -1);
+  bool found[3] = {false, false, false};
+  for (std::size_t k = 0; k < vertex.properties.size(); ++k) {
+    const PlyProperty& p = vertex.properties[k];
+    const int axis = p.name == "x" ? 0 : p.name == "y" ? 1 : p.name == "z" ? 2 : -1;
+    if (axis < 0 || found[axis] || p.is_list) continue;
+    slots[k] = axis;
+    found[axis] = true;
+  }
+  if (!found[0] || !found[1] || !found[2]) fail("PLY vertex element has no x, y, z properties");
+  return slots;
+}
+
+void readPlyAscii(std::string_view text, const PlyHeader& h, std::size_t vertex_index, const std::vector<int>& slots,
+                  Collector& out)
+{
+  LineReader lines(text.substr(h.data_offset), h.lines + 1);
+  std::string_view line;
+  for (std::size_t e = 0; e <= vertex_index; ++e) {
+    const PlyElement& el = h.elements[e];
+    if (el.properties.empty()) continue;
+    const bool is_vertex = e == vertex_index;
+    if (is_vertex) out.reserve(plausibleCount(el.count, text.size() - h.data_offset, 6));
+    for (std::uint64_t i = 0; i < el.count; ++i) {
+      if (!lines.next(line, false)) {
+        if (is_vertex)
+          fail("file is truncated (expected " + std::to_string(el.count) + " vertices, found " + std::to_string(i) + ")");
+        fail("file is truncated (in element '" + el.name + "')");
+      }
+      if (!is_vertex) continue;  // one item per line: skip it unparsed
+      const char* p = line.data();
+      const char* end = p + line.size();
+      double xyz[3] = {0, 0, 0};
+      double v;
+      for (std::size_t k = 0; k < el.properties.size(); ++k) {
+        const PlyProperty& prop = el.properties[k];
+        bool ok = parseNumber(p, end, v);
+        if (ok && prop.is_list) {
+          const double n = v;
+          ok = n >= 0 && n == std::floor(n);
+          double item;
+          for (double j = 0; ok && j < n; ++j) ok = parseNumber(p, end, item);
+        } else if (ok && slots[k] >= 0) {
+          xyz[slots[k]] = v;
+        }
+        if (!ok)
+          fail("line " + std::to_string(lines.lineNumber()) + ": expected " + std::to_string(el.properties.size()) +
+               " vertex values, got '" + printable(line) + "'");
+      }
+      out.add(xyz[0], xyz[1], xyz[2]);
+    }
+  }
+}
+
+// Walks the binary elements 0..last, collecting the vertex x/y/z into `out` when given. Returns the offset just
+// past element `last`; fails if the file ends early.
+std::size_t walkPlyBinary(std::string_view text, const PlyHeader& h, std::size_t last, std::size_t vertex_index,
+                          const std::vector<int>& slots, Collector* out)
+{
+  const bool swap = (h.format == PlyFormat::BinaryLittle) != hostIsLittleEndian();
+  const auto* begin = reinterpret_cast<const unsigned char*>(text.data());
+  const auto* p = begin + h.data_offset;
+  const auto* end = begin + text.size();
+  for (std::size_t e = 0; e <= last && e < h.elements.size(); ++e) {
+    const PlyElement& el = h.elements[e];
+    if (el.properties.empty()) continue;  // nothing stored per item (and a huge count must not loop)
+    const bool collect = out && e == vertex_index;
+    std::size_t min_item = 0;
+    for (const PlyProperty& prop : el.properties) min_item += sizeOf(prop.is_list ? prop.count_type : prop.type);
+    if (collect) out->reserve(plausibleCount(el.count, static_cast<std::size_t>(end - p), min_item));
+
+    for (std::uint64_t i = 0; i < el.count; ++i) {
+      const auto truncated = [&] {
+        if (e == vertex_index)
+          fail("file is truncated (expected " + std::to_string(el.count) + " vertices, found " + std::to_string(i) + ")");
+        fail("file is truncated (in element '" + el.name + "')");
+      };
+      double xyz[3] = {0, 0, 0};
+      for (std::size_t k = 0; k < el.properties.size(); ++k) {
+        const PlyProperty& prop = el.properties[k];
+        if (prop.is_list) {
+          if (static_cast<std::size_t>(end - p) < sizeOf(prop.count_type)) truncated();
+          const double n = readScalar(p, prop.count_type, swap);
+          p += sizeOf(prop.count_type);
+          if (n < 0) fail("negative list length in element '" + el.name + "'");
+          if (n > static_cast<double>(end - p) / static_cast<double>(sizeOf(prop.type))) truncated();
+          p += static_cast<std::size_t>(n) * sizeOf(prop.type);
+        } else {
+          if (static_cast<std::size_t>(end - p) < sizeOf(prop.type)) truncated();
+          if (collect && slots[k] >= 0) xyz[slots[k]] = readScalar(p, prop.type, swap);
+          p += sizeOf(prop.type);
+        }
+      }
+      if (collect) out->add(xyz[0], xyz[1], xyz[2]);
+    }
+  }
+  return static_cast<std::size_t>(p - begin);
+}
+
+// Only the vertex element is read: faces, range_grid, camera and anything after the vertices are ignored.
+void readPly(std::string_view text, Collector& out)
+{
+  const PlyHeader h = parsePlyHeader(text);
+  std::size_t vertex_index = h.elements.size();
+  for (std::size_t e = 0; e < h.elements.size() && vertex_index == h.elements.size(); ++e)
+    if (h.elements[e].name == "vertex") vertex_index = e;
+  if (vertex_index == h.elements.size()) fail("PLY file has no vertex element");
+  const std::vector<int> slots = plyXyzSlots(h.elements[vertex_index]);
+  if (h.format == PlyFormat::Ascii)
+    readPlyAscii(text, h, vertex_index, slots, out);
+  else
+    walkPlyBinary(text, h, vertex_index, vertex_index, slots, &out);
+}
+
+// ---------------------------------------------------------------------------------------------------------
+// .pcd
+
+struct PcdField {
+  std::string name;
+  Scalar type = Scalar::F32;
+  std::size_t count = 1;
+  std::size_t offset = 0;  // bytes within a point
+  std::size_t column = 0;  // first token within an ASCII line
+};
+
+enum class PcdData { Ascii, Binary, Compressed };
+
+struct PcdHeader {
+  std::vector<PcdField> fields;
+  std::uint64_t points = 0;
+  std::size_t point_step = 0;
+  std::size_t values = 0;  // tokens per ASCII line
+  PcdData data = PcdData::Ascii;
+  std::size_t data_offset = 0;
+  std::size_t lines = 0;
+};
+
+bool pcdScalar(char type, std::uint64_t size, Scalar& t)
+{
+  switch (type) {
+    case 'F': t = size == 4 ? Scalar::F32 : Scalar::F64; return size == 4 || size == 8;
+    case 'I': case 'U': {
+      const bool u = type == 'U';
+      switch (size) {
+        case 1: t = u ? Scalar::U8 : Scalar::I8; return true;
+        case 2: t = u ? Scalar::U16 : Scalar::I16; return true;
+        case 4: t = u ? Scalar::U32 : Scalar::I32; return true;
+        case 8: t = u ? Scalar::U64 : Scalar::I64; return true;
+        default: return false;
+      }
+    }
+    default: return false;
+  }
+}
+
+PcdHeader parsePcdHeader(std::string_view text)
+{
+  PcdHeader h;
+  std::vector<std::string_view> names, sizes, types, counts;
+  bool has_points = false, has_data = false, seen_key = false;
+  std::uint64_t width = 0, height = 0;
+  bool has_width = false, has_height = false;
+  LineReader lines(text);
+  std::string_view line;
+  while (!has_data && lines.next(line)) {
+    const auto t = splitBlanks(line);
+    const std::vector<std::string_view> args(t.begin() + 1, t.end());
+    const auto bad_line = [&](const std::string& why) {
+      if (!seen_key) fail("not a PCD file");
+      fail("bad PCD header, line " + std::to_string(lines.lineNumber()) + ": " + why + " ('" + printable(line) + "')");
+    };
+    const auto number = [&](std::uint64_t& n) {
+      if (args.size() != 1 || !parseCount(args[0], n)) bad_line("expected one non-negative integer");
+    };
+    const std::string_view key = t[0];
+    if (key == "VERSION" || key == "VIEWPOINT") { /* not needed */ }
+    else if (key == "FIELDS" || key == "COLUMNS") names = args;
+    else if (key == "SIZE") sizes = args;
+    else if (key == "TYPE") types = args;
+    else if (key == "COUNT") counts = args;
+    else if (key == "WIDTH") { number(width); has_width = true; }
+    else if (key == "HEIGHT") { number(height); has_height = true; }
+    else if (key == "POINTS") { number(h.points); has_points = true; }
+    else if (key == "DATA") {
+      if (args.size() != 1) bad_line("expected 'DATA ascii|binary|binary_compressed'");
+      if (args[0] == "ascii") h.data = PcdData::Ascii;
+      else if (args[0] == "binary") h.data = PcdData::Binary;
+      else if (args[0] == "binary_compressed") h.data = PcdData::Compressed;
+      else bad_line("unknown data format");
+      has_data = true;
+    } else {
+      bad_line("unknown keyword");
+    }
+    seen_key = true;
+  }
+  if (!seen_key) fail("not a PCD file");
+  if (!has_data) fail("bad PCD header: no DATA line");
+  if (names.empty() || sizes.size() != names.size() || types.size() != names.size())
+    fail("bad PCD header: FIELDS, SIZE and TYPE must be given with the same number of entries");
+  if (!counts.empty() && counts.size() != names.size()) fail("bad PCD header: COUNT does not match FIELDS");
+  if (!has_points) {
+    if (!has_width) fail("bad PCD header: no POINTS");
+    h.points = width * (has_height ? height : 1);  // very old files
+  } else if (has_width && has_height && width * height != h.points) {
+    fail("bad PCD header: WIDTH x HEIGHT is not POINTS");
+  }
+
+  for (std::size_t i = 0; i < names.size(); ++i) {
+    PcdField f;
+    f.name = std::string(names[i]);
+    std::uint64_t size = 0, count = 1;
+    if (!parseCount(sizes[i], size) || types[i].size() != 1 || !pcdScalar(types[i][0], size, f.type))
+      fail("bad PCD header: field '" + f.name + "' has an unsupported SIZE/TYPE");
+    if (!counts.empty() && (!parseCount(counts[i], count) || count > (1u << 20)))
+      fail("bad PCD header: field '" + f.name + "' has a bad COUNT");
+    f.count = static_cast<std::size_t>(count);
+    f.offset = h.point_step;
+    f.column = h.values;
+    h.point_step += static_cast<std::size_t>(size) * f.count;
+    h.values += f.count;
+    h.fields.push_back(std::move(f));
+  }
+  h.data_offset = static_cast<std::size_t>(lines.position() - text.data());
+  h.lines = lines.lineNumber();
+  return h;
+}
+
+// x, y, z fields of a PCD header, in that order.
+std::vector<const PcdField*> pcdXyz(const PcdHeader& h)
+{
+  std::vector<const PcdField*> xyz;
+  for (const char* name : {"x", "y", "z"}) {
+    const auto it = std::find_if(h.fields.begin(), h.fields.end(),
+                                 [&](const PcdField& f) { return f.name == name && f.count > 0; });
+    if (it == h.fields.end()) {
+      std::string list;
+      for (const PcdField& f : h.fields) list += (list.empty() ? "" : " ") + f.name;
+      fail("PCD file has no x, y, z fields (it has: " + printable(list, 80) + ")");
+    }
+    xyz.push_back(&*it);
+  }
+  return xyz;
+}
+
+void readPcdAscii(std::string_view body, const PcdHeader& h, const std::vector<const PcdField*>& xyz, Collector& out)
+{
+  out.reserve(plausibleCount(h.points, body.size(), 2 * h.values));
+  LineReader lines(body, h.lines + 1);
+  std::string_view line;
+  for (std::uint64_t i = 0; i < h.points; ++i) {
+    if (!lines.next(line, false))
+      fail("file is truncated (expected " + std::to_string(h.points) + " points, found " + std::to_string(i) + ")");
+    const auto tokens = splitBlanks(line);
+    double v[3];
+    bool ok = tokens.size() == h.values;
+    for (int a = 0; ok && a < 3; ++a) {
+      const std::string_view tok = tokens[xyz[a]->column];
+      const char* p = tok.data();
+      ok = parseNumber(p, tok.data() + tok.size(), v[a]);
+    }
+    if (!ok)
+      fail("line " + std::to_string(lines.lineNumber()) + ": expected " + std::to_string(h.values) + " values, got '" +
+           printable(line) + "'");
+    out.add(v[0], v[1], v[2]);
+  }
+}
+
+// Points are rows of point_step bytes in native (little-endian in practice) byte order.
+void readPcdBinary(std::string_view body, const PcdHeader& h, const std::vector<const PcdField*>& xyz, Collector& out)
+{
+  if (h.points > body.size() / h.point_step)
+    fail("file is truncated (" + std::to_string(h.points) + " points need " + std::to_string(h.points * h.point_step) +
+         " bytes of data, found " + std::to_string(body.size()) + ")");
+  const auto* data = reinterpret_cast<const unsigned char*>(body.data());
+  out.reserve(h.points);
+  for (std::uint64_t i = 0; i < h.points; ++i) {
+    const unsigned char* row = data + i * h.point_step;
+    out.add(readScalar(row + xyz[0]->offset, xyz[0]->type, false), readScalar(row + xyz[1]->offset, xyz[1]->type, false),
+            readScalar(row + xyz[2]->offset, xyz[2]->type, false));
+  }
+}
+
+// LZF block (u32 compressed size, u32 uncompressed size, data) holding the fields one after the other
+// (all x, then all y, ...).
+void readPcdCompressed(std::string_view body, const PcdHeader& h, const std::vector<const PcdField*>& xyz,
+                       Collector& out)
+{
+  if (body.size() < 8) fail("file is truncated (no compressed data)");
+  std::uint32_t packed = 0, unpacked = 0;
+  std::memcpy(&packed, body.data(), 4);
+  std::memcpy(&unpacked, body.data() + 4, 4);
+  if (packed > body.size() - 8) fail("file is truncated (compressed data)");
+  // LZF expands at most ~88x, so a larger claim is corrupt; this also bounds the allocation.
+  if (h.points > std::numeric_limits<std::uint32_t>::max() / h.point_step || unpacked != h.points * h.point_step ||
+      unpacked > 100.0 * packed + 1024)
+    fail("corrupt compressed data (sizes do not match the header)");
+  std::vector<unsigned char> buf(unpacked);
+  if (unpacked > 0 && pcl::lzfDecompress(body.data() + 8, packed, buf.data(), unpacked) != unpacked)
+    fail("corrupt compressed data");
+  out.reserve(h.points);
+  for (std::uint64_t i = 0; i < h.points; ++i) {
+    double v[3];
+    for (int a = 0; a < 3; ++a) {
+      const PcdField& f = *xyz[a];
+      const std::size_t field_bytes = sizeOf(f.type) * f.count;
+      v[a] = readScalar(buf.data() + h.points * f.offset + i * field_bytes, f.type, false);
+    }
+    out.add(v[0], v[1], v[2]);
+  }
+}
+
+void readPcd(std::string_view text, Collector& out)
+{
+  const PcdHeader h = parsePcdHeader(text);
+  const auto xyz = pcdXyz(h);
+  const std::string_view body = text.substr(h.data_offset);
+  switch (h.data) {
+    case PcdData::Ascii: readPcdAscii(body, h, xyz, out); break;
+    case PcdData::Binary: readPcdBinary(body, h, xyz, out); break;
+    case PcdData::Compressed: readPcdCompressed(body, h, xyz, out); break;
+  }
+}
+
+// ---------------------------------------------------------------------------------------------------------
+// Writing
+
+std::string normalizedExtension(const std::string& e)
+{
+  std::string n = lower(e);
+  if (!n.empty() && n.front() != '.') n.insert(0, ".");
+  return n;
+}
+
+std::string extensionList(const std::vector<std::string>& allowed)
+{
+  std::string list;
+  for (std::size_t i = 0; i < allowed.size(); ++i)
+    list += (i == 0 ? "" : i + 1 == allowed.size() ? " or " : ", ") + normalizedExtension(allowed[i]);
+  return list;
+}
+
+void checkTarget(const std::string& path, const std::vector<std::string>& allowed)
+{
+  if (path.empty()) fail("empty path");
+  const std::string ext = extensionOf(path);
+  const bool known = std::any_of(allowed.begin(), allowed.end(),
+                                 [&](const std::string& a) { return !ext.empty() && normalizedExtension(a) == lower(ext); });
+  if (!known)
+    fail((ext.empty() ? std::string("no file extension") : "unsupported extension '" + ext + "'") + " (expected " +
+         extensionList(allowed) + ")");
+
+  std::error_code ec;
+  const fs::file_status st = fs::status(path, ec);
+  if (fs::is_directory(st)) fail("is a directory");
+  if (fs::exists(st) && !fs::is_regular_file(st)) fail("not a regular file");  // never rename over a device
+
+  fs::path dir = fs::path(path).parent_path();
+  if (dir.empty()) dir = ".";
+  const fs::file_status dst = fs::status(dir, ec);
+  if (!fs::exists(dst)) fail("directory '" + dir.string() + "' does not exist");
+  if (!fs::is_directory(dst)) fail("'" + dir.string() + "' is not a directory");
+  if (::access(dir.c_str(), W_OK | X_OK) != 0)
+    fail("directory '" + dir.string() + "' is not writable (" + std::strerror(errno) + ")");
+}
+
+// A uniquely named empty file next to the target, removed on destruction unless released.
+class TempFile {
+ public:
+  explicit TempFile(const std::string& target)
+  {
+    static std::atomic<unsigned> counter{0};
+    const fs::path t(target);
+    const fs::path dir = t.parent_path().empty() ? fs::path(".") : t.parent_path();
+    for (int attempt = 0; attempt < 100; ++attempt) {
+      const fs::path candidate = dir / ("." + t.filename().string() + ".tmp" + std::to_string(::getpid()) + "_" +
+                                        std::to_string(counter++));
+      // O_EXCL reserves the name; mode 0666 & ~umask gives the permissions a normal new file gets.
+      const int fd = ::open(candidate.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0666);
+      if (fd >= 0) {
+        ::close(fd);
+        path_ = candidate.string();
+        return;
+      }
+      if (errno != EEXIST) fail("cannot create a temporary file in '" + dir.string() + "': " + std::strerror(errno));
+    }
+    fail("cannot create a temporary file in '" + dir.string() + "'");
+  }
+  ~TempFile()
+  {
+    if (!path_.empty()) {
+      std::error_code ec;
+      fs::remove(path_, ec);
+    }
+  }
+  TempFile(const TempFile&) = delete;
+  TempFile& operator=(const TempFile&) = delete;
+
+  const std::string& path() const { return path_; }
+  void release() { path_.clear(); }
+
+ private:
+  std::string path_;
+};
+
+// PCL's PCDWriter::writeBinary writes through mmap, so a full disk kills the process with SIGBUS (it also pads
+// the file with up to a page of zeros). PCL's header plus the raw rows through stdio reports the error instead.
+void writePcdBinary(const std::string& file, const pcl::PCLPointCloud2& cloud)
+{
+  const std::string header =
+      pcl::PCDWriter().generateHeaderBinary(cloud, Eigen::Vector4f::Zero(), Eigen::Quaternionf::Identity()) +
+      "DATA binary\n";
+  std::FILE* f = std::fopen(file.c_str(), "wb");
+  if (!f) fail(std::string("cannot open the temporary file (") + std::strerror(errno) + ")");
+  const bool written = std::fwrite(header.data(), 1, header.size(), f) == header.size() &&
+                       std::fwrite(cloud.data.data(), 1, cloud.data.size(), f) == cloud.data.size() &&
+                       std::fflush(f) == 0;
+  const int write_errno = errno;
+  const bool closed = std::fclose(f) == 0;
+  if (!written || !closed) fail(std::string("write failed (") + std::strerror(written ? errno : write_errno) + ")");
+}
+
+// PCL's PLYWriter does not check its stream, so a full disk gives a short file and success. Walking every
+// element of the written file must end exactly at its end.
+void verifyPlyComplete(const std::string& file)
+{
+  const std::string text = readWholeFile(file);
+  try {
+    const PlyHeader h = parsePlyHeader(text);
+    if (h.format == PlyFormat::Ascii || h.elements.empty() ||
+        walkPlyBinary(text, h, h.elements.size() - 1, h.elements.size(), {}, nullptr) != text.size())
+      fail("");
+  } catch (const Failure&) {
+    fail("write failed: the written file is incomplete (disk full?)");
+  }
+}
+
+std::string firstLine(const char* what)
+{
+  const std::string s(what);
+  return s.substr(0, s.find('\n'));
+}
+
+}  // namespace
+
+pcl::PointCloud<pcl::PointXYZ>::Ptr loadPoints(const std::string& path)
+{
+  try {
+    const std::string ext = extensionOf(path);
+    const std::string e = lower(ext);
+    void (*reader)(std::string_view, Collector&) = e == ".pcd"                   ? readPcd
+                                                   : e == ".ply"                 ? readPly
+                                                   : e == ".xyz" || e == ".txt" ? readXyz
+                                                   : e == ".off"                 ? readOff
+                                                                                 : nullptr;
+    if (!reader)
+      fail((ext.empty() ? std::string("no file extension") : "unknown extension '" + ext + "'") +
+           " (expected .pcd, .ply, .xyz, .txt or .off)");
+    std::error_code ec;
+    const fs::file_status st = fs::status(path, ec);
+    if (st.type() == fs::file_type::none) fail(ec.message());
+    if (!fs::exists(st)) fail("no such file");
+    if (fs::is_directory(st)) fail("is a directory");
+    if (!fs::is_regular_file(st)) fail("not a regular file");
+    const std::string data = readWholeFile(path);
+    if (data.empty()) fail("file is empty");
+    Collector out;
+    reader(data, out);
+    return out.finish();
+  } catch (const Failure& f) {
+    throw IoError("cannot read '" + path + "': " + f.what());
+  } catch (const std::bad_alloc&) {
+    throw IoError("cannot read '" + path + "': out of memory");
+  }
+}
+
+void checkWritable(const std::string& path, const std::vector<std::string>& allowed_extensions)
+{
+  try {
+    checkTarget(path, allowed_extensions);
+  } catch (const Failure& f) {
+    throw IoError("cannot write '" + path + "': " + f.what());
+  }
+}
+
+void savePoints(const std::string& path, const pcl::PCLPointCloud2& cloud)
+{
+  try {
+    checkTarget(path, {".pcd", ".ply"});
+    const std::size_t n = static_cast<std::size_t>(cloud.width) * cloud.height;
+    if (n == 0) fail("the cloud is empty");
+    // PCL's writers index the data by these numbers; an inconsistent blob would write garbage.
+    if (cloud.point_step == 0 || cloud.data.size() != n * cloud.point_step)
+      fail("inconsistent cloud (data size is not width x height x point_step)");
+    for (const pcl::PCLPointField& f : cloud.fields)
+      if (f.offset + static_cast<std::size_t>(pcl::getFieldSize(f.datatype)) * f.count > cloud.point_step)
+        fail("inconsistent cloud (field '" + f.name + "' exceeds point_step)");
+
+    TempFile tmp(path);
+    if (lower(extensionOf(path)) == ".pcd") {
+      writePcdBinary(tmp.path(), cloud);
+    } else {
+      int rc;
+      {
+        QuietPcl quiet;
+        rc = pcl::PLYWriter().writeBinary(tmp.path(), cloud);  // camera element kept: all points, NaN ones too
+      }
+      if (rc != 0) fail("write failed");
+      verifyPlyComplete(tmp.path());
+    }
+    std::error_code ec;
+    fs::rename(tmp.path(), path, ec);
+    if (ec) fail("cannot rename the temporary file: " + ec.message());
+    tmp.release();
+  } catch (const Failure& f) {
+    throw IoError("cannot write '" + path + "': " + f.what());
+  } catch (const std::exception& e) {  // pcl::IOException, bad_alloc, filesystem errors
+    throw IoError("cannot write '" + path + "': " + firstLine(e.what()));
+  }
+}
+
+}  // namespace bayesmesh

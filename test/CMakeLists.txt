@@ -1,0 +1,19 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+function(bayesmesh_add_test name)
+  add_executable(${name} ${name}.cpp)
+  target_link_libraries(${name} PRIVATE bayesmesh bayesmesh_synthetic GTest::gtest_main)
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+endfunction()
+
+bayesmesh_add_test(test_point_io)
+bayesmesh_add_test(test_synthetic_shapes)
+bayesmesh_add_test(test_density_outlier_filter)
+bayesmesh_add_test(test_curvature_weight_estimation)
+
+# find_package(bayesmesh) from an install tree, as a downstream app does.
+add_test(NAME downstream_package
+         COMMAND ${CMAKE_COMMAND} -DBUILD_DIR=${CMAKE_BINARY_DIR} -DSOURCE_DIR=${CMAKE_SOURCE_DIR}
+                 -P ${CMAKE_CURRENT_SOURCE_DIR}/downstream/run_downstream.cmake)
+set_tests_properties(downstream_package PROPERTIES TIMEOUT 900)

@@ -1,0 +1,68 @@
+#pragma once
+
+// Synthetic shapes whose true surface is known exactly, for tests. All sampling is seeded and uses only
+// std::mt19937_64 (fully specified by the standard) plus our own uniform/normal transforms, so a seed gives
+// the same cloud with every standard library.
+
+#include <cstddef>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+#include <pcl/point_cloud.h>
+#include <pcl/point_types.h>
+
+namespace bayesmesh::test {
+
+// All centred at the origin, at scale 1:
+//   Sphere   radius 1
+//   Box      half-extents (0.5, 0.4, 0.3) (a non-cube, so axis mix-ups show)
+//   Cylinder radius 0.4, z in [-0.5, 0.5], both caps
+//   Torus    major radius 0.5, minor radius 0.2, axis z
+//   Plane    the open square [-0.5, 0.5]^2 at z = 0
+enum class Shape { Sphere, Box, Cylinder, Torus, Plane };
+
+// "sphere", "box", "cylinder", "torus", "plane" (case-insensitive); throws std::invalid_argument otherwise.
+Shape shapeFromName(const std::string& name);
+const char* shapeName(Shape shape);  // the inverse, lower case
+
+struct SampleOptions {
+  Shape shape = Shape::Box;
+  std::size_t num_points = 100000;  // total, outliers included
+  double noise = 0.0;               // Gaussian noise std per axis (isotropic in 3D), fraction of the bbox diagonal
+  double outlier_fraction = 0.0;    // fraction of num_points that are uniform outliers in the grown bbox
+  double outlier_margin = 0.1;      // growth of the bbox on each side, fraction of the diagonal
+  double scale = 1.0;               // multiplies all coordinates (for scale-invariance tests)
+  std::uint64_t seed = 1;
+};
+
+struct SampledCloud {
+  pcl::PointCloud<pcl::PointXYZ>::Ptr cloud;
+  std::vector<std::uint8_t> is_outlier;     // per point
+  std::vector<Eigen::Vector3f> true_point;  // noise-free surface sample each point came from (outliers: the point)
+};
+
+// Area-uniform surface samples plus noise, with round(outlier_fraction * num_points) outliers shuffled in
+// among them. Throws std::invalid_argument for negative noise/margin, a fraction outside [0, 1] or scale <= 0.
+SampledCloud sampleShape(const SampleOptions& options);
+
+// Bounding-box diagonal of the true surface.
+double diagonal(Shape shape, double scale = 1.0);
+
+// Exact unsigned distance from p to the true surface.
+double distanceToSurface(Shape shape, const Eigen::Vector3d& p, double scale = 1.0);
+
+// Unit normal of the true surface at the point closest to p, pointing outward (plane: +z). Where the closest
+// point is on a box edge/corner or cylinder rim, the normal of the face p is farthest outside of (or, inside,
+// closest to) is returned, so the result is always a true face normal.
+Eigen::Vector3d closestSurfaceNormal(Shape shape, const Eigen::Vector3d& p, double scale = 1.0);
+
+// Distance to the nearest sharp edge curve: box: its 12 edges; cylinder: its 2 rim circles; plane: its 4
+// border edges; sphere and torus: +infinity.
+double distanceToSharpEdge(Shape shape, const Eigen::Vector3d& p, double scale = 1.0);
+
+// n area-uniform noise-free samples of the true surface (for recall / F-score).
+std::vector<Eigen::Vector3f> sampleTrueSurface(Shape shape, std::size_t n, std::uint64_t seed, double scale = 1.0);
+
+}  // namespace bayesmesh::test

@@ -1,0 +1,293 @@
+// DensityOutlierFilter against synthetic shapes with a known surface (issue: what it must show, 1-4 and 6).
+#include <bayesmesh/density_outlier_filter.h>
+#include <bayesmesh/point_types.h>
+
+#include <synthetic_shapes.h>
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <set>
+
+using namespace bayesmesh;
+using bayesmesh::test::Shape;
+
+namespace {
+
+struct Score
+{
+  double recall;           // share of the outliers beyond the noise band that were removed
+  double surface_removed;  // share of the true surface samples that were removed
+};
+
+// Uniform outliers that happen to fall inside the noise band (3 noise deviations of the surface) are,
+// to any filter, surface samples: they count neither as outliers nor as surface.
+Score score (const test::SampledCloud &s, const test::SampleOptions &o, const pcl::Indices &kept)
+{
+  std::vector<char> is_kept (s.cloud->size (), 0);
+  for (const auto i : kept)
+    is_kept[i] = 1;
+  const double band = 3.0 * o.noise * test::diagonal (o.shape, o.scale);
+  std::size_t far_outliers = 0, far_removed = 0, surface = 0, surface_removed = 0;
+  for (std::size_t i = 0; i < s.cloud->size (); ++i)
+  {
+    if (s.is_outlier[i])
+    {
+      const Eigen::Vector3d p = (*s.cloud)[i].getVector3fMap ().cast<double> ();
+      if (test::distanceToSurface (o.shape, p, o.scale) <= band)
+        continue;
+      ++far_outliers;
+      far_removed += !is_kept[i];
+    }
+    else
+    {
+      ++surface;
+      surface_removed += !is_kept[i];
+    }
+  }
+  return {far_outliers ? double (far_removed) / far_outliers : 1.0,
+          surface ? double (surface_removed) / surface : 0.0};
+}
+
+pcl::Indices runFilter (const pcl::PointCloud<pcl::PointXYZ>::ConstPtr &cloud, DensityOutlierFilter<pcl::PointXYZ> &f)
+{
+  f.setInputCloud (cloud);
+  pcl::Indices kept;
+  f.filter (kept);
+  return kept;
+}
+
+test::SampleOptions options (Shape shape, double noise, double outliers)
+{
+  test::SampleOptions o;
+  o.shape = shape;
+  o.num_points = 100000;
+  o.noise = noise;
+  o.outlier_fraction = outliers;
+  o.seed = 7;
+  return o;
+}
+
+}  // namespace
+
+TEST (DensityOutlierFilter, BoxWithTenPercentOutliers)
+{
+  const auto o = options (Shape::Box, 0.01, 0.10);
+  const auto s = test::sampleShape (o);
+  DensityOutlierFilter<pcl::PointXYZ> f;
+  const Score r = score (s, o, runFilter (s.cloud, f));
+  EXPECT_GE (r.recall, 0.95);
+  EXPECT_LE (r.surface_removed, 0.01);
+}
+
+TEST (DensityOutlierFilter, CleanBoxKeepsItsSurface)
+{
+  const auto o = options (Shape::Box, 0.005, 0.0);
+  const auto s = test::sampleShape (o);
+  DensityOutlierFilter<pcl::PointXYZ> f;
+  EXPECT_LE (score (s, o, runFilter (s.cloud, f)).surface_removed, 0.01);
+}
+
+TEST (DensityOutlierFilter, TorusWithTwentyPercentOutliers)
+{
+  const auto o = options (Shape::Torus, 0.01, 0.20);
+  const auto s = test::sampleShape (o);
+  DensityOutlierFilter<pcl::PointXYZ> f;
+  const Score r = score (s, o, runFilter (s.cloud, f));
+  EXPECT_GE (r.recall, 0.95);
+  EXPECT_LE (r.surface_removed, 0.02);
+}
+
+TEST (DensityOutlierFilter, ScaleInvariance)
+{
+  auto o = options (Shape::Box, 0.01, 0.10);
+  const auto s1 = test::sampleShape (o);
+  o.scale = 1000.0;
+  const auto s1000 = test::sampleShape (o);
+  DensityOutlierFilter<pcl::PointXYZ> f1, f1000;
+  const pcl::Indices k1 = runFilter (s1.cloud, f1), k1000 = runFilter (s1000.cloud, f1000);
+  EXPECT_NEAR (f1000.getSigma () / f1.getSigma (), 1000.0, 10.0);
+  // Float rounding of the scaled coordinates may flip a point that sits exactly on the threshold.
+  std::vector<int> diff;
+  std::set_symmetric_difference (k1.begin (), k1.end (), k1000.begin (), k1000.end (), std::back_inserter (diff));
+  EXPECT_LE (diff.size (), 10u);
+}
+
+TEST (DensityOutlierFilter, EntropyCurveShape)
+{
+  const auto o = options (Shape::Sphere, 0.005, 0.05);
+  const auto s = test::sampleShape (o);
+  DensityOutlierFilter<pcl::PointXYZ> f;
+  runFilter (s.cloud, f);
+  const auto &curve = f.getEntropyCurve ();
+  ASSERT_GT (curve.size (), 10u);
+  // (2): every density tends to 1/n for a tiny window, so En tends to log n.
+  EXPECT_NEAR (curve.front ().entropy, std::log (double (s.cloud->size ())), 1e-3);
+  const auto min_it = std::min_element (curve.begin (), curve.end (),
+      [] (const EntropySample &a, const EntropySample &b) { return a.entropy < b.entropy; });
+  EXPECT_DOUBLE_EQ (min_it->sigma, f.getEntropyOptimalSigma ());
+  EXPECT_LT (min_it->entropy, curve.front ().entropy - 0.01);
+  EXPECT_LT (min_it->entropy, curve.back ().entropy);
+  EXPECT_GT (min_it - curve.begin (), 0);  // a real interior minimum, not the end of the range
+  EXPECT_LT (curve.end () - min_it, static_cast<long> (curve.size ()));
+  EXPECT_DOUBLE_EQ (f.getSigma (), f.getWidthFactor () * f.getEntropyOptimalSigma ());
+}
+
+TEST (DensityOutlierFilter, NegativeRemovedIndicesAndOrganized)
+{
+  const auto o = options (Shape::Cylinder, 0.005, 0.05);
+  const auto s = test::sampleShape (o);
+  DensityOutlierFilter<pcl::PointXYZ> f (true);
+  const pcl::Indices kept = runFilter (s.cloud, f);
+  const pcl::Indices removed = *f.getRemovedIndices ();
+  EXPECT_EQ (kept.size () + removed.size (), s.cloud->size ());
+  EXPECT_GT (removed.size (), 0u);
+
+  DensityOutlierFilter<pcl::PointXYZ> neg;
+  neg.setNegative (true);
+  pcl::Indices neg_kept = runFilter (s.cloud, neg);
+  pcl::Indices sorted_removed = removed;
+  std::sort (sorted_removed.begin (), sorted_removed.end ());
+  std::sort (neg_kept.begin (), neg_kept.end ());
+  EXPECT_EQ (neg_kept, sorted_removed);
+
+  DensityOutlierFilter<pcl::PointXYZ> org (true);
+  org.setKeepOrganized (true);
+  org.setInputCloud (s.cloud);
+  pcl::PointCloud<pcl::PointXYZ> out;
+  org.filter (out);
+  ASSERT_EQ (out.size (), s.cloud->size ());
+  std::size_t nan_points = 0;
+  for (const auto &p : out)
+    nan_points += !std::isfinite (p.x);
+  EXPECT_EQ (nan_points, removed.size ());
+}
+
+TEST (DensityOutlierFilter, HonoursIndicesNaNAndWorksInPlace)
+{
+  auto o = options (Shape::Sphere, 0.005, 0.05);
+  o.num_points = 20000;
+  auto s = test::sampleShape (o);
+  auto cloud = std::make_shared<pcl::PointCloud<pcl::PointXYZ>> (*s.cloud);
+  for (std::size_t i = 0; i < cloud->size (); i += 10)
+    (*cloud)[i].x = std::numeric_limits<float>::quiet_NaN ();
+  cloud->is_dense = false;
+  auto half = std::make_shared<pcl::Indices> ();
+  for (std::size_t i = 0; i < cloud->size (); i += 2)
+    half->push_back (static_cast<int> (i));
+
+  DensityOutlierFilter<pcl::PointXYZ> f;
+  f.setInputCloud (cloud);
+  f.setIndices (half);
+  pcl::Indices kept;
+  f.filter (kept);
+  EXPECT_EQ (f.getNumberOfNonFinite (), cloud->size () / 10);
+  for (const auto i : kept)
+  {
+    EXPECT_EQ (i % 2, 0);
+    EXPECT_TRUE (std::isfinite ((*cloud)[i].x));
+  }
+  // Every NaN point is even, so in the half; of the rest only the 5 % outliers may go.
+  EXPECT_GT (kept.size (), (half->size () - f.getNumberOfNonFinite ()) * 9 / 10);
+
+  // In place: the output cloud is the input cloud.
+  DensityOutlierFilter<pcl::PointXYZ> g;
+  g.setInputCloud (cloud);
+  const std::size_t finite = cloud->size () - cloud->size () / 10;
+  g.filter (*cloud);
+  EXPECT_LE (cloud->size (), finite);
+  EXPECT_GT (cloud->size (), finite * 9 / 10);
+  for (const auto &p : *cloud)
+    EXPECT_TRUE (std::isfinite (p.x));
+}
+
+TEST (DensityOutlierFilter, OtherPointTypesKeepTheirFields)
+{
+  auto o = options (Shape::Torus, 0.005, 0.05);
+  o.num_points = 20000;
+  const auto s = test::sampleShape (o);
+  auto rgb = std::make_shared<pcl::PointCloud<pcl::PointXYZRGB>> ();
+  for (std::size_t i = 0; i < s.cloud->size (); ++i)
+  {
+    pcl::PointXYZRGB p;
+    p.getVector3fMap () = (*s.cloud)[i].getVector3fMap ();
+    p.r = static_cast<std::uint8_t> (i % 251);
+    p.g = s.is_outlier[i] ? 255 : 0;
+    rgb->push_back (p);
+  }
+  DensityOutlierFilter<pcl::PointXYZRGB> f;
+  f.setInputCloud (rgb);
+  pcl::PointCloud<pcl::PointXYZRGB> out;
+  f.filter (out);
+  DensityOutlierFilter<pcl::PointXYZ> plain;
+  EXPECT_EQ (out.size (), runFilter (s.cloud, plain).size ());
+  std::size_t outliers_left = 0;
+  for (const auto &p : out)
+    outliers_left += p.g == 255;
+  EXPECT_LT (outliers_left, 0.5 * o.outlier_fraction * o.num_points);
+}
+
+TEST (DensityOutlierFilter, DeterministicAcrossThreadCounts)
+{
+  auto o = options (Shape::Box, 0.01, 0.10);
+  o.num_points = 30000;
+  const auto s = test::sampleShape (o);
+  DensityOutlierFilter<pcl::PointXYZ> one, two;
+  one.setNumberOfThreads (1);
+  two.setNumberOfThreads (2);
+  EXPECT_EQ (runFilter (s.cloud, one), runFilter (s.cloud, two));
+  EXPECT_EQ (one.getSigma (), two.getSigma ());
+  EXPECT_EQ (one.getDensities (), two.getDensities ());
+}
+
+TEST (DensityOutlierFilter, DegenerateInputs)
+{
+  using Cloud = pcl::PointCloud<pcl::PointXYZ>;
+  DensityOutlierFilter<pcl::PointXYZ> f (true);
+
+  auto empty = std::make_shared<Cloud> ();
+  EXPECT_TRUE (runFilter (empty, f).empty ());
+
+  auto all_nan = std::make_shared<Cloud> ();
+  const float nan = std::numeric_limits<float>::quiet_NaN ();
+  all_nan->resize (100, pcl::PointXYZ (nan, nan, nan));
+  all_nan->is_dense = false;
+  EXPECT_TRUE (runFilter (all_nan, f).empty ());
+  EXPECT_EQ (f.getNumberOfNonFinite (), 100u);
+  EXPECT_EQ (f.getRemovedIndices ()->size (), 100u);
+
+  // 1, 2 and 3 points: nothing to call sparse, everything is kept.
+  for (int n = 1; n <= 3; ++n)
+  {
+    auto few = std::make_shared<Cloud> ();
+    for (int i = 0; i < n; ++i)
+      few->push_back (pcl::PointXYZ (float (i), float (i * i), 0.5f));
+    EXPECT_EQ (runFilter (few, f).size (), std::size_t (n)) << n << " points";
+  }
+
+  // 200,000 identical points (PCL's statistical filter took 24 minutes, PCL #1146).
+  auto same = std::make_shared<Cloud> ();
+  same->resize (200000, pcl::PointXYZ (1.f, 2.f, 3.f));
+  EXPECT_EQ (runFilter (same, f).size (), same->size ());
+  EXPECT_EQ (f.getSigma (), 0.0);
+
+  // A flat plane and a line: no outliers, and (nearly) nothing removed.
+  auto o = options (Shape::Plane, 0.0, 0.0);
+  o.num_points = 20000;
+  const auto plane = test::sampleShape (o);
+  EXPECT_GT (runFilter (plane.cloud, f).size (), plane.cloud->size () * 99 / 100);
+  EXPECT_GT (f.getSigma (), 0.0);
+
+  auto line = std::make_shared<Cloud> ();
+  for (int i = 0; i < 5000; ++i)
+    line->push_back (pcl::PointXYZ (0.001f * i, 0.f, 0.f));
+  EXPECT_GT (runFilter (line, f).size (), 4900u);
+
+  // Half the cloud duplicated: duplicates weigh as the points they are.
+  auto doubled = std::make_shared<Cloud> (*plane.cloud);
+  for (std::size_t i = 0; i < plane.cloud->size (); i += 2)
+    doubled->push_back ((*plane.cloud)[i]);
+  EXPECT_GT (runFilter (doubled, f).size (), doubled->size () * 98 / 100);
+}

@@ -1,0 +1,451 @@
+#include <gtest/gtest.h>
+
+#include <unistd.h>
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <limits>
+#include <random>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include <pcl/console/print.h>
+#include <pcl/io/pcd_io.h>
+#include <pcl/io/ply_io.h>
+
+#include "bayesmesh/point_io.h"
+
+namespace bayesmesh {
+namespace {
+
+namespace fs = std::filesystem;
+
+constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
+
+// Each test gets a fresh directory under the system temp dir, removed afterwards.
+class PointIo : public ::testing::Test {
+ protected:
+  void SetUp() override
+  {
+    static std::atomic<unsigned> counter{0};
+    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
+    dir_ = fs::temp_directory_path() /
+           ("bayesmesh_test_" + std::string(info->name()) + "_" + std::to_string(::getpid()) + "_" + std::to_string(counter++));
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+
+  std::string path(const std::string& name) const { return (dir_ / name).string(); }
+
+  std::string write(const std::string& name, const std::string& content) const
+  {
+    std::ofstream(path(name), std::ios::binary) << content;
+    return path(name);
+  }
+
+  std::vector<std::string> listing() const
+  {
+    std::vector<std::string> names;
+    for (const auto& e : fs::directory_iterator(dir_)) names.push_back(e.path().filename().string());
+    std::sort(names.begin(), names.end());
+    return names;
+  }
+
+  fs::path dir_;
+};
+
+// The error must be one line naming the file, and contain `reason` if given.
+void expectLoadError(const std::string& file, const std::string& reason = "")
+{
+  try {
+    loadPoints(file);
+    ADD_FAILURE() << "no IoError for " << file;
+  } catch (const IoError& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find("'" + file + "'"), std::string::npos) << m;
+    EXPECT_EQ(m.find('\n'), std::string::npos) << m;
+    EXPECT_NE(m.find(reason), std::string::npos) << "expected '" << reason << "' in: " << m;
+  }
+}
+
+void expectSaveError(const std::string& file, const pcl::PointCloud<pcl::PointXYZ>& cloud, const std::string& reason)
+{
+  try {
+    savePoints(file, cloud);
+    ADD_FAILURE() << "no IoError for " << file;
+  } catch (const IoError& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find("'" + file + "'"), std::string::npos) << m;
+    EXPECT_NE(m.find(reason), std::string::npos) << "expected '" << reason << "' in: " << m;
+  }
+}
+
+pcl::PointCloud<pcl::PointXYZ> smallCloud()
+{
+  pcl::PointCloud<pcl::PointXYZ> c;
+  c.push_back({0.1f, 0.2f, 0.3f});
+  c.push_back({-1.5f, 2e-7f, 1e6f + 0.125f});
+  c.push_back({3.0f, -4.0f, 5.0f});
+  c.push_back({1e-30f, -1e30f, 0.0f});
+  return c;
+}
+
+std::vector<Eigen::Vector3f> xyzOf(const pcl::PointCloud<pcl::PointXYZ>& c)
+{
+  std::vector<Eigen::Vector3f> v;
+  for (const auto& p : c) v.push_back(p.getVector3fMap());
+  return v;
+}
+
+// Big-endian bytes of a value, for hand-made binary PLY files.
+template <typename T>
+std::string bigEndian(T value)
+{
+  std::string b(sizeof value, '\0');
+  std::memcpy(b.data(), &value, sizeof value);
+  std::reverse(b.begin(), b.end());  // the test machines are little-endian
+  return b;
+}
+
+template <typename T>
+std::string littleEndian(T value)
+{
+  std::string b(sizeof value, '\0');
+  std::memcpy(b.data(), &value, sizeof value);
+  return b;
+}
+
+const char* kPcdXyzHeader =
+    "# .PCD v0.7\nVERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 2\nHEIGHT 1\n"
+    "VIEWPOINT 0 0 0 1 0 0 0\nPOINTS 2\n";
+
+// ------------------------------------------------------------------------------------------------ round trips
+
+TEST_F(PointIo, RoundTripPcdAndPlyKeepsValuesExactly)
+{
+  const auto cloud = smallCloud();
+  for (const std::string name : {"a.pcd", "a.ply", "UPPER.PCD", "Upper.Ply"}) {
+    savePoints(path(name), cloud);
+    const auto back = loadPoints(path(name));
+    EXPECT_EQ(xyzOf(*back), xyzOf(cloud)) << name;
+    EXPECT_EQ(back->height, 1u);
+    EXPECT_TRUE(back->is_dense);
+  }
+}
+
+TEST_F(PointIo, SavedFilesKeepAllFieldsAndPoints)
+{
+  pcl::PointCloud<pcl::PointNormal> cloud;
+  for (int i = 0; i < 5; ++i) {
+    pcl::PointNormal p;
+    p.x = static_cast<float>(i);
+    p.y = 0.5f * static_cast<float>(i);
+    p.z = -static_cast<float>(i);
+    p.normal_x = 0.0f;
+    p.normal_y = 0.6f;
+    p.normal_z = 0.8f;
+    p.curvature = 0.01f * static_cast<float>(i);
+    cloud.push_back(p);
+  }
+  cloud[2].x = cloud[2].y = cloud[2].z = kNaN;  // kept by savePoints, dropped by loadPoints
+
+  savePoints(path("n.pcd"), cloud);
+  savePoints(path("n.ply"), cloud);
+  for (const std::string name : {"n.pcd", "n.ply"}) {
+    pcl::PointCloud<pcl::PointNormal> back;
+    const auto level = pcl::console::getVerbosityLevel();
+    pcl::console::setVerbosityLevel(pcl::console::L_ERROR);  // PCL's reader warns about PCL's own camera element
+    const int rc = name == "n.pcd" ? pcl::io::loadPCDFile(path(name), back) : pcl::io::loadPLYFile(path(name), back);
+    pcl::console::setVerbosityLevel(level);
+    ASSERT_EQ(rc, 0) << name;
+    ASSERT_EQ(back.size(), 5u) << name;
+    for (std::size_t i = 0; i < 5; ++i) {
+      if (i == 2) {
+        EXPECT_TRUE(std::isnan(back[i].x));
+        continue;
+      }
+      EXPECT_EQ(back[i].getVector3fMap(), cloud[i].getVector3fMap()) << name;
+      EXPECT_EQ(back[i].getNormalVector3fMap(), cloud[i].getNormalVector3fMap()) << name;
+      EXPECT_EQ(back[i].curvature, cloud[i].curvature) << name;
+    }
+    EXPECT_EQ(loadPoints(path(name))->size(), 4u) << name;
+  }
+}
+
+TEST_F(PointIo, OrganizedCloudLoadsItsFinitePointsInOrder)
+{
+  pcl::PointCloud<pcl::PointXYZ> grid(3, 2);
+  for (std::size_t i = 0; i < grid.size(); ++i) grid[i] = {float(i), float(i) + 0.5f, 1.0f};
+  grid[1].x = kNaN;
+  grid[4].z = std::numeric_limits<float>::infinity();
+  grid.is_dense = false;
+  savePoints(path("grid.pcd"), grid);
+  const auto back = loadPoints(path("grid.pcd"));
+  ASSERT_EQ(back->size(), 4u);
+  EXPECT_EQ(back->width, 4u);
+  EXPECT_EQ(back->height, 1u);
+  EXPECT_EQ((*back)[0].x, 0.0f);
+  EXPECT_EQ((*back)[1].x, 2.0f);
+  EXPECT_EQ((*back)[2].x, 3.0f);
+  EXPECT_EQ((*back)[3].x, 5.0f);
+}
+
+TEST_F(PointIo, CompressedAndAsciiPcdWrittenByPcl)
+{
+  pcl::PointCloud<pcl::PointXYZRGB> cloud;
+  for (int i = 0; i < 100; ++i) {
+    pcl::PointXYZRGB p(0.01f * i, -0.02f * i, 1.0f + 0.001f * i);
+    p.r = 10;
+    p.g = 20;
+    p.b = 30;
+    cloud.push_back(p);
+  }
+  ASSERT_EQ(pcl::io::savePCDFileBinaryCompressed(path("c.pcd"), cloud), 0);
+  ASSERT_EQ(pcl::io::savePCDFileASCII(path("t.pcd"), cloud), 0);
+  for (const std::string name : {"c.pcd", "t.pcd"}) {
+    const auto back = loadPoints(path(name));
+    ASSERT_EQ(back->size(), 100u) << name;
+    for (std::size_t i = 0; i < 100; ++i) {  // PCL writes ASCII with 8 digits: not always the exact float
+      EXPECT_FLOAT_EQ((*back)[i].x, cloud[i].x) << name;
+      EXPECT_FLOAT_EQ((*back)[i].z, cloud[i].z) << name;
+    }
+  }
+}
+
+// ------------------------------------------------------------------------------------------------ text formats
+
+TEST_F(PointIo, XyzWithCommentsBlankLinesAndExtraColumns)
+{
+  const std::string text =
+      "# x y z r g b\n"
+      "0.1 0.2 0.3 255 0 0\n"
+      "\n"
+      "   4.5\t-5e-1  6e+2\r\n"
+      "+7 .8 -9. some text\n"
+      "# trailing comment\n"
+      "1 1 nan\n"  // non-finite: dropped
+      "10 11 12";  // no final newline
+  for (const std::string name : {"p.xyz", "p.txt", "p.XYZ"}) {
+    const auto c = loadPoints(write(name, text));
+    ASSERT_EQ(c->size(), 4u) << name;
+    EXPECT_EQ((*c)[0].getVector3fMap(), Eigen::Vector3f(0.1f, 0.2f, 0.3f));
+    EXPECT_EQ((*c)[1].getVector3fMap(), Eigen::Vector3f(4.5f, -0.5f, 600.0f));
+    EXPECT_EQ((*c)[2].getVector3fMap(), Eigen::Vector3f(7.0f, 0.8f, -9.0f));
+    EXPECT_EQ((*c)[3].getVector3fMap(), Eigen::Vector3f(10.0f, 11.0f, 12.0f));
+  }
+}
+
+TEST_F(PointIo, XyzLineWithoutThreeNumbersNamesTheLine)
+{
+  expectLoadError(write("abc.xyz", "1 2 3\n# ok\n1 2 abc\n"), "line 3");
+  expectLoadError(write("two.xyz", "1 2\n"), "line 1");
+  expectLoadError(write("csv.txt", "1,2,3\n"), "line 1");
+  expectLoadError(write("glued.xyz", "1 2 3x\n"), "line 1");
+  expectLoadError(write("comments.xyz", "# nothing\n\n"), "no points");
+}
+
+TEST_F(PointIo, OffVertices)
+{
+  const auto c = loadPoints(write("m.off",
+                                  "OFF\n# a comment\n4 2 0\n0 0 0\n1 0 0\n0 1 0\n0.5 0.5 2\n3 0 1 2\n3 1 2 3\n"));
+  ASSERT_EQ(c->size(), 4u);
+  EXPECT_EQ((*c)[3].getVector3fMap(), Eigen::Vector3f(0.5f, 0.5f, 2.0f));
+
+  EXPECT_EQ(loadPoints(write("c.off", "COFF\n2 0 0\n1 2 3 255 0 0 255\n4 5 6 0 255 0 255\n"))->size(), 2u);
+  EXPECT_EQ(loadPoints(write("n.off", "NOFF\n2 0 0\n1 2 3 0 0 1\n4 5 6 0 0 1\n"))->size(), 2u);
+  EXPECT_EQ(loadPoints(write("same_line.off", "OFF 1 0 0\n1 2 3\n"))->size(), 1u);
+
+  expectLoadError(write("short.off", "OFF\n3 1 0\n0 0 0\n1 0 0\n"), "truncated");
+  expectLoadError(write("notoff.off", "PLY\n3 1 0\n"), "not an OFF file");
+  expectLoadError(write("badvertex.off", "OFF\n2 0 0\n1 2 3\n4 five 6\n"), "line 4");
+}
+
+// ------------------------------------------------------------------------------------------------ PLY variants
+
+TEST_F(PointIo, PlyMeshVerticesOnly)
+{
+  const auto c = loadPoints(write("mesh.ply",
+                                  "ply\nformat ascii 1.0\ncomment a mesh\nelement vertex 3\nproperty float x\n"
+                                  "property float y\nproperty float z\nproperty uchar red\nelement face 1\n"
+                                  "property list uchar int vertex_indices\nend_header\n"
+                                  "1 2 3 255\n4 5 6 0\n7 8 9 10\n3 0 1 2\n"));
+  ASSERT_EQ(c->size(), 3u);
+  EXPECT_EQ((*c)[2].getVector3fMap(), Eigen::Vector3f(7, 8, 9));
+}
+
+// Stanford range scans: the grid (and obj_info num_cols/num_rows) must not reshape or pad the vertices.
+TEST_F(PointIo, PlyRangeGridGivesExactlyTheVertices)
+{
+  const std::string header_start =
+      "ply\nformat ascii 1.0\nobj_info is_cyberware_data 1\nobj_info num_cols 3\nobj_info num_rows 3\n"
+      "element vertex 4\nproperty float x\nproperty float y\nproperty float z\n";
+  const std::string vertices = "1 1 1\n2 2 2\n3 3 3\n4 4 4\n";
+  const std::string grid = "element range_grid 9\nproperty list uchar int vertex_indices\nend_header\n";
+  const std::string cells = "1 0\n0\n1 1\n0\n1 2\n0\n0\n1 3\n0\n";
+  for (const std::string name : {"scan.ply", "scan_no_grid.ply"}) {
+    const std::string text = name == "scan.ply" ? header_start + grid + vertices + cells
+                                                : header_start + "end_header\n" + vertices;
+    const auto c = loadPoints(write(name, text));
+    ASSERT_EQ(c->size(), 4u) << name;
+    for (int i = 0; i < 4; ++i) EXPECT_EQ((*c)[i].x, float(i + 1)) << name;
+  }
+}
+
+TEST_F(PointIo, PlyBinaryBigEndianDoublesAfterAnotherElement)
+{
+  std::string text =
+      "ply\nformat binary_big_endian 1.0\nelement info 2\nproperty list uchar short tags\nproperty int id\n"
+      "element vertex 2\nproperty uchar flag\nproperty double z\nproperty double y\nproperty double x\n"
+      "property list uint float extra\nend_header\n";
+  text += bigEndian<std::uint8_t>(2) + bigEndian<std::int16_t>(7) + bigEndian<std::int16_t>(8) + bigEndian<std::int32_t>(1);
+  text += bigEndian<std::uint8_t>(0) + bigEndian<std::int32_t>(2);
+  text += bigEndian<std::uint8_t>(1) + bigEndian(3.0) + bigEndian(2.0) + bigEndian(1.0) + bigEndian<std::uint32_t>(1) +
+          bigEndian(9.5f);
+  text += bigEndian<std::uint8_t>(1) + bigEndian(-6.25) + bigEndian(-5.0) + bigEndian(-4.0) + bigEndian<std::uint32_t>(0);
+  const auto c = loadPoints(write("be.ply", text));
+  ASSERT_EQ(c->size(), 2u);
+  EXPECT_EQ((*c)[0].getVector3fMap(), Eigen::Vector3f(1, 2, 3));
+  EXPECT_EQ((*c)[1].getVector3fMap(), Eigen::Vector3f(-4, -5, -6.25f));
+
+  expectLoadError(write("be_short.ply", text.substr(0, text.size() - 5)), "truncated");
+}
+
+TEST_F(PointIo, PcdWithDoubleCoordinatesAndExtraFields)
+{
+  // PCL's own conversion would give zeros for double x/y/z; we read them.
+  const auto c = loadPoints(write("d.pcd",
+                                  "VERSION 0.7\nFIELDS intensity x y z normal\nSIZE 4 8 8 8 4\nTYPE U F F F F\n"
+                                  "COUNT 1 1 1 1 3\nWIDTH 2\nHEIGHT 1\nPOINTS 2\nDATA ascii\n"
+                                  "7 1.5 2.5 3.5 0 0 1\n8 -1 -2 -3 0 1 0\n"));
+  ASSERT_EQ(c->size(), 2u);
+  EXPECT_EQ((*c)[0].getVector3fMap(), Eigen::Vector3f(1.5f, 2.5f, 3.5f));
+  EXPECT_EQ((*c)[1].getVector3fMap(), Eigen::Vector3f(-1, -2, -3));
+
+  std::string bin = "VERSION 0.7\nFIELDS x y z\nSIZE 8 8 8\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 1\nHEIGHT 1\nPOINTS 1\nDATA binary\n";
+  bin += littleEndian(0.25) + littleEndian(-0.5) + littleEndian(8.0);
+  const auto b = loadPoints(write("d_bin.pcd", bin));
+  ASSERT_EQ(b->size(), 1u);
+  EXPECT_EQ((*b)[0].getVector3fMap(), Eigen::Vector3f(0.25f, -0.5f, 8.0f));
+}
+
+// ------------------------------------------------------------------------------------------------ bad input
+
+TEST_F(PointIo, EveryBadInputThrowsIoErrorNamingTheFile)
+{
+  expectLoadError(path("missing.pcd"), "no such file");
+  fs::create_directory(path("dir.ply"));
+  expectLoadError(path("dir.ply"), "directory");
+  for (const std::string ext : {".pcd", ".ply", ".xyz", ".txt", ".off"}) expectLoadError(write("empty" + ext, ""), "empty");
+
+  std::mt19937 gen(123);
+  std::string garbage(4096, '\0');
+  for (char& ch : garbage) ch = static_cast<char>(gen());
+  expectLoadError(write("garbage.pcd", garbage), "not a PCD file");
+  expectLoadError(write("garbage.ply", garbage), "not a PLY file");
+  expectLoadError(write("garbage.xyz", garbage), "line 1");
+  expectLoadError(write("garbage.off", garbage), "not an OFF file");
+  expectLoadError(write("text.ply", "hello, this is\njust text\n"), "not a PLY file");
+  expectLoadError(write("text.pcd", "hello, this is\njust text\n"), "not a PCD file");
+
+  expectLoadError(write("nan.pcd", std::string(kPcdXyzHeader) + "DATA ascii\nnan nan nan\nnan 1 2\n"), "no finite points");
+  expectLoadError(write("noxyz.pcd",
+                        "VERSION 0.7\nFIELDS a b\nSIZE 4 4\nTYPE F F\nCOUNT 1 1\nWIDTH 1\nHEIGHT 1\nPOINTS 1\n"
+                        "DATA ascii\n1 2\n"),
+                  "no x, y, z");
+  expectLoadError(write("short_line.pcd", std::string(kPcdXyzHeader) + "DATA ascii\n1 2 3\n4 5\n"), "line 13");
+  expectLoadError(write("short_bin.pcd", std::string(kPcdXyzHeader) + "DATA binary\n0123456789"), "truncated");
+  expectLoadError(write("short_lzf.pcd", std::string(kPcdXyzHeader) + "DATA binary_compressed\n\x05"), "truncated");
+  expectLoadError(write("huge.pcd",
+                        "FIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nPOINTS 999999999999\nDATA binary\n0123"),
+                  "truncated");
+  expectLoadError(write("noz.ply",
+                        "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\nend_header\n1 2\n"),
+                  "no x, y, z");
+  expectLoadError(write("huge.ply",
+                        "ply\nformat binary_little_endian 1.0\nelement vertex 999999999999\nproperty float x\n"
+                        "property float y\nproperty float z\nend_header\n0123456789ab"),
+                  "truncated");
+  expectLoadError(write("badtok.ply",
+                        "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\n"
+                        "property float z\nend_header\n1 abc 3\n"),
+                  "line 8");
+  expectLoadError(write("cloud.las", "1 2 3\n"), "unknown extension '.las'");
+  expectLoadError(write("noext", "1 2 3\n"), "no file extension");
+}
+
+// ------------------------------------------------------------------------------------------------ saving
+
+TEST_F(PointIo, SaveToMissingDirectoryThrowsAndCreatesNothing)
+{
+  const std::string target = path("nope/out.pcd");
+  expectSaveError(target, smallCloud(), "does not exist");
+  EXPECT_FALSE(fs::exists(path("nope")));
+  EXPECT_TRUE(listing().empty());
+}
+
+TEST_F(PointIo, SaveRejectsBadTargetsAndEmptyClouds)
+{
+  expectSaveError(path("out.xyz"), smallCloud(), "unsupported extension '.xyz'");
+  expectSaveError(path("out"), smallCloud(), "no file extension");
+  fs::create_directory(path("dir.pcd"));
+  expectSaveError(path("dir.pcd"), smallCloud(), "is a directory");
+  expectSaveError(path("empty.ply"), pcl::PointCloud<pcl::PointXYZ>(), "empty");
+  EXPECT_EQ(listing(), std::vector<std::string>{"dir.pcd"});
+}
+
+TEST_F(PointIo, SaveReplacesAtomicallyAndLeavesNoTempFile)
+{
+  auto cloud = smallCloud();
+  savePoints(path("out.ply"), cloud);
+  cloud.resize(2);
+  savePoints(path("out.ply"), cloud);
+  EXPECT_EQ(loadPoints(path("out.ply"))->size(), 2u);
+  savePoints(path("out.pcd"), cloud);
+  EXPECT_EQ(listing(), (std::vector<std::string>{"out.pcd", "out.ply"}));
+
+  // A failed save leaves the existing file untouched.
+  const auto before = fs::file_size(path("out.ply"));
+  expectSaveError(path("out.ply"), pcl::PointCloud<pcl::PointXYZ>(), "empty");
+  EXPECT_EQ(fs::file_size(path("out.ply")), before);
+  EXPECT_EQ(loadPoints(path("out.ply"))->size(), 2u);
+  EXPECT_EQ(listing(), (std::vector<std::string>{"out.pcd", "out.ply"}));
+}
+
+TEST_F(PointIo, SaveRejectsInconsistentBlob)
+{
+  pcl::PCLPointCloud2 blob;
+  pcl::toPCLPointCloud2(smallCloud(), blob);
+  blob.data.resize(blob.data.size() / 2);
+  EXPECT_THROW(savePoints(path("bad.pcd"), blob), IoError);
+  EXPECT_TRUE(listing().empty());
+}
+
+TEST_F(PointIo, CheckWritable)
+{
+  EXPECT_NO_THROW(checkWritable(path("a.ply"), {"pcd", "ply"}));
+  EXPECT_NO_THROW(checkWritable(path("a.PLY"), {".pcd", ".ply"}));
+  EXPECT_TRUE(listing().empty());  // nothing created
+
+  EXPECT_THROW(checkWritable(path("a.xyz"), {"pcd", "ply"}), IoError);
+  EXPECT_THROW(checkWritable(path("missing/a.ply"), {"ply"}), IoError);
+  fs::create_directory(path("d.ply"));
+  EXPECT_THROW(checkWritable(path("d.ply"), {"ply"}), IoError);
+  EXPECT_THROW(checkWritable(path("d.ply/x/y.ply"), {"ply"}), IoError);
+  write("file", "x");
+  EXPECT_THROW(checkWritable(path("file/a.ply"), {"ply"}), IoError);  // parent is not a directory
+  try {
+    checkWritable(path("a.las"), {"pcd", "ply"});
+    ADD_FAILURE();
+  } catch (const IoError& e) {
+    EXPECT_NE(std::string(e.what()).find(".pcd or .ply"), std::string::npos) << e.what();
+  }
+}
+
+}  // namespace
+}  // namespace bayesmesh
