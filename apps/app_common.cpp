@@ -93,12 +93,15 @@ void printUsage (const std::string &program, const std::string &synopsis, const 
 
 int run (const std::function<int ()> &body)
 {
+  // Failures reach the user as one line from the exception below, not as PCL's console chatter.
+  pcl::console::setVerbosityLevel (pcl::console::L_ALWAYS);
   try
   {
     return body ();
   }
   catch (const std::exception &e)
   {
+    std::fflush (stdout);
     std::cerr << "error: " << e.what () << std::endl;
     return 1;
   }

@@ -60,6 +60,9 @@ int main (int argc, char **argv)
     else
       std::printf ("densities: sigma %.6g in %.3f s\n", filter.getSigma (), filter_time.seconds ());
 
+    if (!(filter.getSigma () > 0.0) && !args.has ("-k") && !args.has ("-radius"))
+      throw std::runtime_error ("all points coincide: there is no neighbourhood to fit a plane to");
+
     app::Stopwatch weight_time;
     CurvatureWeightEstimation<pcl::PointXYZ> weights;
     weights.setInputCloud (cloud);
@@ -70,7 +73,7 @@ int main (int argc, char **argv)
     pcl::PointCloud<PointWeighted> result;
     weights.compute (result);
     if (result.empty ())
-      throw std::runtime_error ("weight estimation failed (see the message above)");
+      throw std::runtime_error ("weight estimation failed: check -k / -radius");
     std::printf ("weights: %zu points in %.3f s\n", result.size (), weight_time.seconds ());
     savePoints (out, result);
     std::printf ("wrote %s\n", out.c_str ());

@@ -45,7 +45,7 @@ std::uint64_t mortonCode (const Eigen::Vector3d &unit)
 
 }  // namespace
 
-KernelDensity::KernelDensity (const std::vector<Eigen::Vector3f> &points, int neighbours, int threads)
+KernelDensity::KernelDensity (std::vector<Eigen::Vector3f> points, int neighbours, int threads)
   : k_ (neighbours), threads_ (threads)
 {
   if (k_ < 1)
@@ -93,6 +93,7 @@ KernelDensity::KernelDensity (const std::vector<Eigen::Vector3f> &points, int ne
     point_to_unique_[order[i].second] = static_cast<std::uint32_t> (multiplicity_.size () - 1);
   }
   std::vector<std::pair<std::uint64_t, std::uint32_t>> ().swap (order);
+  std::vector<Eigen::Vector3f> ().swap (points);
 
   const std::size_t m = multiplicity_.size ();
   const bool has_duplicates = m < n;
@@ -103,7 +104,8 @@ KernelDensity::KernelDensity (const std::vector<Eigen::Vector3f> &points, int ne
     return;
 
   flann::Matrix<float> data (unique_xyz.data (), m, 3);
-  flann::KDTreeSingleIndex<flann::L2_Simple<float>> index (data, flann::KDTreeSingleIndexParams (15));
+  // No reordered copy inside FLANN: the Morton order already gives the locality, and it saves 12 bytes a point.
+  flann::KDTreeSingleIndex<flann::L2_Simple<float>> index (data, flann::KDTreeSingleIndexParams (15, false));
   index.buildIndex ();
 
   // k + 1 because the query point finds itself; queried in chunks to bound the result buffers.

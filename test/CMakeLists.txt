@@ -17,3 +17,10 @@ add_test(NAME downstream_package
          COMMAND ${CMAKE_COMMAND} -DBUILD_DIR=${CMAKE_BINARY_DIR} -DSOURCE_DIR=${CMAKE_SOURCE_DIR}
                  -P ${CMAKE_CURRENT_SOURCE_DIR}/downstream/run_downstream.cmake)
 set_tests_properties(downstream_package PROPERTIES TIMEOUT 900)
+
+# The apps, run as processes.
+if(BAYESMESH_BUILD_APPS)
+  bayesmesh_add_test(test_apps)
+  target_compile_definitions(test_apps PRIVATE BAYESMESH_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
+  add_dependencies(test_apps bayesmesh_density_filter bayesmesh_weights)
+endif()

@@ -27,9 +27,9 @@ struct EntropySample
 class KernelDensity
 {
 public:
-  /** \param points finite points; \param neighbours k (distinct neighbours per point);
-    * \param threads 0 = OpenMP default. */
-  KernelDensity (const std::vector<Eigen::Vector3f> &points, int neighbours, int threads);
+  /** \param points finite points, released as soon as the duplicates are merged (peak memory);
+    * \param neighbours k (distinct neighbours per point); \param threads 0 = OpenMP default. */
+  KernelDensity (std::vector<Eigen::Vector3f> points, int neighbours, int threads);
 
   std::size_t size () const { return point_to_unique_.size (); }
   std::size_t uniqueSize () const { return multiplicity_.size (); }

@@ -12,7 +12,7 @@ void bayesmesh::DensityOutlierFilter<PointT>::applyFilter (pcl::Indices &indices
   const pcl::Indices &selected = *this->indices_;
   indices.clear ();
   this->removed_indices_->clear ();
-  densities_.assign (cloud.size (), std::numeric_limits<float>::quiet_NaN ());
+  densities_.clear ();
   curve_.clear ();
   sigma_ = entropy_sigma_ = mean_density_ = 0.0;
   non_finite_ = 0;
@@ -38,12 +38,14 @@ void bayesmesh::DensityOutlierFilter<PointT>::applyFilter (pcl::Indices &indices
     }
   }
   if (points.empty ())
+  {
+    densities_.assign (cloud.size (), std::numeric_limits<float>::quiet_NaN ());
     return;
+  }
 
   std::vector<float> ds;
   {
-    KernelDensity density (points, k_, threads_);
-    std::vector<Eigen::Vector3f> ().swap (points);
+    KernelDensity density (std::move (points), k_, threads_);
     if (user_sigma_ > 0.0)
       sigma_ = user_sigma_;
     else if (density.uniqueSize () >= 2)
@@ -63,6 +65,7 @@ void bayesmesh::DensityOutlierFilter<PointT>::applyFilter (pcl::Indices &indices
   mean_density_ = sum / static_cast<double> (ds.size ());
   const double xi = ratio_ * mean_density_;
 
+  densities_.assign (cloud.size (), std::numeric_limits<float>::quiet_NaN ());
   for (std::size_t j = 0; j < origin.size (); ++j)
   {
     densities_[origin[j]] = ds[j];

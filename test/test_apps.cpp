@@ -1,0 +1,151 @@
+// Runs the apps as a user would: help, bad input, unwritable output, tiny and degenerate clouds. Exit code 0
+// only with an output file written, 1 with a one-line error and no output file otherwise; never a crash.
+#include <gtest/gtest.h>
+
+#include <sys/wait.h>
+
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <string>
+
+namespace fs = std::filesystem;
+
+namespace {
+
+const std::string kBin = BAYESMESH_BIN_DIR;
+const char *const kApps[] = {"bayesmesh_density_filter", "bayesmesh_weights"};
+
+struct Result
+{
+  int code;
+  std::string output;
+};
+
+Result run (const std::string &app, const std::string &args)
+{
+  const std::string command = kBin + "/" + app + " " + args + " 2>&1";
+  FILE *pipe = popen (command.c_str (), "r");
+  std::string out;
+  char buffer[4096];
+  while (pipe && fgets (buffer, sizeof buffer, pipe))
+    out += buffer;
+  const int status = pipe ? pclose (pipe) : -1;
+  // A crash (signal) is never a valid outcome: report it as code -1.
+  return {WIFEXITED (status) ? WEXITSTATUS (status) : -1, out};
+}
+
+class Apps : public ::testing::Test
+{
+protected:
+  void SetUp () override
+  {
+    dir_ = fs::temp_directory_path () / ("bayesmesh_apps_" + std::to_string (::getpid ()) + "_" +
+                                         ::testing::UnitTest::GetInstance ()->current_test_info ()->name ());
+    fs::create_directories (dir_);
+  }
+  void TearDown () override { fs::remove_all (dir_); }
+
+  std::string write (const std::string &name, const std::string &content)
+  {
+    const fs::path path = dir_ / name;
+    std::ofstream (path) << content;
+    return path.string ();
+  }
+  // A noisy 60 x 60 grid: enough points for every stage.
+  std::string grid (const std::string &name)
+  {
+    std::string text;
+    for (int i = 0; i < 60; ++i)
+      for (int j = 0; j < 60; ++j)
+        text += std::to_string (i * 0.01) + " " + std::to_string (j * 0.01) + " " +
+                std::to_string (0.0005 * ((i * 7 + j * 13) % 5)) + "\n";
+    return write (name, text);
+  }
+  std::string path (const std::string &name) const { return (dir_ / name).string (); }
+
+  fs::path dir_;
+};
+
+}  // namespace
+
+TEST_F (Apps, HelpAndUsage)
+{
+  for (const char *app : kApps)
+  {
+    const Result help = run (app, "-h");
+    EXPECT_EQ (help.code, 0) << app;
+    EXPECT_NE (help.output.find ("Usage"), std::string::npos) << app;
+    EXPECT_NE (help.output.find ("default"), std::string::npos) << app;
+    EXPECT_EQ (run (app, "").code, 1) << app;
+    EXPECT_EQ (run (app, grid ("in.xyz") + " " + path ("o.pcd") + " -bogus 1").code, 1) << app;
+    EXPECT_EQ (run (app, grid ("in.xyz") + " " + path ("o.pcd") + " -threads abc").code, 1) << app;
+    EXPECT_FALSE (fs::exists (path ("o.pcd")));
+  }
+}
+
+TEST_F (Apps, BadInputsGiveOneLineErrorsAndNoOutput)
+{
+  const std::string cases[] = {
+      path ("missing.pcd"),
+      write ("empty.xyz", ""),
+      write ("garbage.pcd", std::string ("\x01\x02garbage\xff\xfe", 12)),
+      write ("text.ply", "this is not a ply file\n"),
+      write ("nan.xyz", "nan nan nan\nnan 1 2\n"),
+      dir_.string (),
+  };
+  for (const char *app : kApps)
+    for (const auto &in : cases)
+    {
+      const Result r = run (app, in + " " + path ("out.pcd"));
+      EXPECT_EQ (r.code, 1) << app << " " << in << "\n" << r.output;
+      EXPECT_NE (r.output.find ("error:"), std::string::npos) << app << " " << in;
+      EXPECT_FALSE (fs::exists (path ("out.pcd"))) << app << " " << in;
+    }
+}
+
+TEST_F (Apps, UnwritableOutputIsReportedBeforeWork)
+{
+  const std::string in = grid ("in.xyz");
+  for (const char *app : kApps)
+  {
+    EXPECT_EQ (run (app, in + " " + path ("no/such/dir/out.pcd")).code, 1) << app;
+    EXPECT_EQ (run (app, in + " " + dir_.string ()).code, 1) << app;  // a directory as output
+    EXPECT_EQ (run (app, in + " " + path ("out.unknown")).code, 1) << app;
+    EXPECT_FALSE (fs::exists (path ("no")));
+    EXPECT_FALSE (fs::exists (path ("out.unknown")));
+  }
+}
+
+TEST_F (Apps, RunOnAGridAndOnDegenerateClouds)
+{
+  const std::string in = grid ("in.xyz");
+  for (const char *app : kApps)
+  {
+    const std::string out = path (std::string (app) + ".pcd");
+    const Result r = run (app, in + " " + out);
+    EXPECT_EQ (r.code, 0) << app << "\n" << r.output;
+    EXPECT_TRUE (fs::exists (out)) << app;
+    EXPECT_NE (r.output.find (" s"), std::string::npos) << "timings printed";
+  }
+
+  // Two points, a line, many identical points: a defined result or a clear error, never a crash or hang.
+  std::string identical;
+  for (int i = 0; i < 200000; ++i)
+    identical += "1 2 3\n";
+  std::string line;
+  for (int i = 0; i < 1000; ++i)
+    line += std::to_string (0.001 * i) + " 0 0\n";
+  const std::string degenerate[] = {write ("two.xyz", "0 0 0\n1 1 1\n"), write ("line.xyz", line),
+                                    write ("identical.xyz", identical)};
+  for (const char *app : kApps)
+    for (const auto &cloud : degenerate)
+    {
+      const std::string out = path ("degenerate.pcd");
+      const Result r = run (app, cloud + " " + out);
+      EXPECT_TRUE (r.code == 0 || r.code == 1) << app << " " << cloud << "\n" << r.output;
+      EXPECT_EQ (fs::exists (out), r.code == 0) << app << " " << cloud << "\n" << r.output;
+      fs::remove (out);
+    }
+}
