@@ -22,6 +22,7 @@ include(GNUInstallDirs)
 add_library(bayesmesh
   src/point_io.cpp
   src/point_types.cpp
+  src/neighbours.cpp
   src/kernel_density.cpp
   src/density_outlier_filter.cpp
   src/curvature_weight_estimation.cpp

@@ -1,7 +1,7 @@
 #include <bayesmesh/kernel_density.h>
 
-#include <flann/algorithms/dist.h>
-#include <flann/algorithms/kdtree_single_index.h>
+#include <bayesmesh/neighbours.h>
+
 #include <omp.h>
 
 #include <algorithm>
@@ -28,21 +28,6 @@ double median (std::vector<float> values)
   return *mid;
 }
 
-// 21 bits per axis of a point in the unit cube, interleaved.
-std::uint64_t mortonCode (const Eigen::Vector3d &unit)
-{
-  auto spread = [] (double t) {
-    std::uint64_t v = static_cast<std::uint64_t> (std::clamp (t, 0.0, 1.0) * 2097151.0);
-    v = (v | (v << 32)) & 0x1f00000000ffffULL;
-    v = (v | (v << 16)) & 0x1f0000ff0000ffULL;
-    v = (v | (v << 8)) & 0x100f00f00f00f00fULL;
-    v = (v | (v << 4)) & 0x10c30c30c30c30c3ULL;
-    v = (v | (v << 2)) & 0x1249249249249249ULL;
-    return v;
-  };
-  return spread (unit.x ()) | (spread (unit.y ()) << 1) | (spread (unit.z ()) << 2);
-}
-
 }  // namespace
 
 KernelDensity::KernelDensity (std::vector<Eigen::Vector3f> points, int neighbours, int threads)
@@ -54,47 +39,9 @@ KernelDensity::KernelDensity (std::vector<Eigen::Vector3f> points, int neighbour
   if (n > std::numeric_limits<std::uint32_t>::max ())
     throw std::invalid_argument ("KernelDensity: too many points");
 
-  // Merge exact duplicates: sort along a Morton (Z-order) curve, exact coordinates breaking ties, so that
-  // copies are adjacent and neighbouring rows of the table are neighbours in space (cache-friendly queries).
-  std::vector<std::pair<std::uint64_t, std::uint32_t>> order (n);
-  {
-    Eigen::Vector3f lo = Eigen::Vector3f::Constant (std::numeric_limits<float>::max ()), hi = -lo;
-    for (const auto &p : points)
-    {
-      lo = lo.cwiseMin (p);
-      hi = hi.cwiseMax (p);
-    }
-    const Eigen::Vector3f extent = (hi - lo).cwiseMax (std::numeric_limits<float>::min ());
-    for (std::size_t i = 0; i < n; ++i)
-      order[i] = {mortonCode (((points[i] - lo).cwiseQuotient (extent)).cast<double> ()),
-                  static_cast<std::uint32_t> (i)};
-  }
-  std::sort (order.begin (), order.end (), [&points] (const auto &a, const auto &b) {
-    if (a.first != b.first) return a.first < b.first;
-    const Eigen::Vector3f &p = points[a.second], &q = points[b.second];
-    if (p.x () != q.x ()) return p.x () < q.x ();
-    if (p.y () != q.y ()) return p.y () < q.y ();
-    if (p.z () != q.z ()) return p.z () < q.z ();
-    return a.second < b.second;
-  });
-
-  point_to_unique_.resize (n);
-  std::vector<float> unique_xyz;
-  unique_xyz.reserve (3 * n);
-  for (std::size_t i = 0; i < n; ++i)
-  {
-    const Eigen::Vector3f &p = points[order[i].second];
-    if (i == 0 || p != points[order[i - 1].second])
-    {
-      unique_xyz.insert (unique_xyz.end (), {p.x (), p.y (), p.z ()});
-      multiplicity_.push_back (0);
-    }
-    ++multiplicity_.back ();
-    point_to_unique_[order[i].second] = static_cast<std::uint32_t> (multiplicity_.size () - 1);
-  }
-  std::vector<std::pair<std::uint64_t, std::uint32_t>> ().swap (order);
-  std::vector<Eigen::Vector3f> ().swap (points);
-
+  UniquePoints unique = mergeDuplicates (std::move (points));
+  point_to_unique_ = std::move (unique.point_to_unique);
+  multiplicity_ = std::move (unique.multiplicity);
   const std::size_t m = multiplicity_.size ();
   const bool has_duplicates = m < n;
   sq_dist_.assign (m * k_, std::numeric_limits<float>::infinity ());
@@ -102,42 +49,12 @@ KernelDensity::KernelDensity (std::vector<Eigen::Vector3f> points, int neighbour
     neighbour_mult_.assign (m * k_, 0);
   if (m < 2)
     return;
-
-  flann::Matrix<float> data (unique_xyz.data (), m, 3);
-  // No reordered copy inside FLANN: the Morton order already gives the locality, and it saves 12 bytes a point.
-  flann::KDTreeSingleIndex<flann::L2_Simple<float>> index (data, flann::KDTreeSingleIndexParams (15, false));
-  index.buildIndex ();
-
-  // k + 1 because the query point finds itself; queried in chunks to bound the result buffers.
-  const int kq = static_cast<int> (std::min<std::size_t> (k_ + 1, m));
-  flann::SearchParams params (flann::FLANN_CHECKS_UNLIMITED);
-  params.cores = threads_ > 0 ? threads_ : omp_get_max_threads ();  // FLANN takes 0 literally
-  const std::size_t chunk = 1 << 16;
-  std::vector<int> idx (chunk * kq);
-  std::vector<float> dist (chunk * kq);
-  for (std::size_t begin = 0; begin < m; begin += chunk)
-  {
-    const std::size_t count = std::min (chunk, m - begin);
-    flann::Matrix<float> queries (unique_xyz.data () + 3 * begin, count, 3);
-    flann::Matrix<int> idx_m (idx.data (), count, kq);
-    flann::Matrix<float> dist_m (dist.data (), count, kq);
-    index.knnSearch (queries, idx_m, dist_m, kq, params);
-    for (std::size_t q = 0; q < count; ++q)
-    {
-      const std::size_t u = begin + q;
-      int out = 0;
-      for (int j = 0; j < kq && out < k_; ++j)
-      {
-        const int nb = idx_m[q][j];
-        if (nb < 0 || static_cast<std::size_t> (nb) == u)
-          continue;
-        sq_dist_[u * k_ + out] = dist_m[q][j];
-        if (has_duplicates)
-          neighbour_mult_[u * k_ + out] = multiplicity_[nb];
-        ++out;
-      }
-    }
-  }
+  forEachNearestNeighbours (unique.xyz, k_, threads_, [&] (std::size_t u, const int *nb, const float *d2, int count) {
+    std::copy (d2, d2 + count, &sq_dist_[u * k_]);
+    if (has_duplicates)
+      for (int j = 0; j < count; ++j)
+        neighbour_mult_[u * k_ + j] = multiplicity_[nb[j]];
+  });
 
   std::vector<float> nearest (m), kth (m);
   for (std::size_t u = 0; u < m; ++u)
@@ -161,7 +78,7 @@ void KernelDensity::uniqueDensities (double sigma, std::vector<double> &out) con
   const float cutoff = static_cast<float> (kCutoffSigmas * kCutoffSigmas * sigma * sigma);
   const bool weighted = !neighbour_mult_.empty ();
   const long long blocks = static_cast<long long> ((m + kBlock - 1) / kBlock);
-#pragma omp parallel for schedule(static) num_threads(threads_ > 0 ? threads_ : omp_get_max_threads ())
+#pragma omp parallel for schedule(static) num_threads(threadCount (threads_))
   for (long long b = 0; b < blocks; ++b)
   {
     const std::size_t end = std::min<std::size_t> (m, (b + 1) * kBlock);
