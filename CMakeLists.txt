@@ -26,6 +26,8 @@ add_library(bayesmesh
   src/kernel_density.cpp
   src/density_outlier_filter.cpp
   src/curvature_weight_estimation.cpp
+  src/bayesian_shrink_core.cpp
+  src/bayesian_shrink.cpp
 )
 add_library(bayesmesh::bayesmesh ALIAS bayesmesh)
 target_include_directories(bayesmesh PUBLIC
@@ -33,7 +35,7 @@ target_include_directories(bayesmesh PUBLIC
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 # PCL 1.13 imported targets carry PCL's own compile definitions (its SSE/AVX choice), which keeps
 # Eigen's alignment identical to libpcl's: mixing them is a classic segfault.
-target_link_libraries(bayesmesh PUBLIC pcl_common pcl_kdtree pcl_search pcl_features pcl_filters pcl_io
+target_link_libraries(bayesmesh PUBLIC pcl_common pcl_kdtree pcl_search pcl_features pcl_filters pcl_surface pcl_io
                                        OpenMP::OpenMP_CXX)
 # FLANN's headers reference LZ4 (index serialisation) even when only searching.
 find_library(LZ4_LIBRARY NAMES lz4 REQUIRED)

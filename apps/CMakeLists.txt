@@ -10,4 +10,5 @@ endfunction()
 
 bayesmesh_add_app(bayesmesh_density_filter density_filter.cpp)
 bayesmesh_add_app(bayesmesh_weights weights.cpp)
-bayesmesh_add_app(bayesmesh_benchmark_filter benchmark_filter.cpp bayesmesh_synthetic)
+bayesmesh_add_app(bayesmesh_shrink shrink.cpp)
+bayesmesh_add_app(bayesmesh_benchmark benchmark.cpp bayesmesh_synthetic)

@@ -1,5 +1,8 @@
 #include "app_common.h"
 
+#include <bayesmesh/density_outlier_filter.h>
+
+#include <pcl/common/io.h>
 #include <pcl/console/print.h>
 
 #include <sys/resource.h>
@@ -120,6 +123,26 @@ double currentMemoryBytes ()
   double pages_total = 0, pages_resident = 0;
   statm >> pages_total >> pages_resident;
   return pages_resident * static_cast<double> (sysconf (_SC_PAGESIZE));
+}
+
+FilteredCloud filterOutliers (const pcl::PointCloud<pcl::PointXYZ>::ConstPtr &cloud, int threads)
+{
+  Stopwatch watch;
+  DensityOutlierFilter<pcl::PointXYZ> filter;
+  filter.setNumberOfThreads (threads);
+  filter.setInputCloud (cloud);
+  pcl::Indices kept;
+  filter.filter (kept);
+  FilteredCloud out;
+  out.cloud = std::make_shared<pcl::PointCloud<pcl::PointXYZ>> ();
+  pcl::copyPointCloud (*cloud, kept, *out.cloud);
+  out.densities.resize (kept.size ());
+  for (std::size_t j = 0; j < kept.size (); ++j)
+    out.densities[j] = filter.getDensities ()[kept[j]];
+  out.sigma = filter.getSigma ();
+  out.removed = cloud->size () - kept.size ();
+  out.seconds = watch.seconds ();
+  return out;
 }
 
 std::string formatBytes (double bytes)

@@ -2,6 +2,9 @@
 // Plumbing shared by the bayesmesh apps: PCL-tool style usage and argument parsing, timing, memory,
 // and one place that turns every failure into a one-line error and exit code 1.
 
+#include <pcl/point_cloud.h>
+#include <pcl/point_types.h>
+
 #include <chrono>
 #include <functional>
 #include <map>
@@ -60,6 +63,17 @@ public:
 private:
   std::chrono::steady_clock::time_point start_;
 };
+
+/** The density filter as the first stage of an app: the kept points, their densities (1) and sigma. */
+struct FilteredCloud
+{
+  pcl::PointCloud<pcl::PointXYZ>::Ptr cloud;
+  std::vector<float> densities;
+  double sigma = 0.0;
+  std::size_t removed = 0;
+  double seconds = 0.0;
+};
+FilteredCloud filterOutliers (const pcl::PointCloud<pcl::PointXYZ>::ConstPtr &cloud, int threads);
 
 /** "12.3 MB" */
 std::string formatBytes (double bytes);

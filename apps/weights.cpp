@@ -5,8 +5,6 @@
 #include <bayesmesh/density_outlier_filter.h>
 #include <bayesmesh/point_io.h>
 
-#include <pcl/common/io.h>
-
 #include <cstdio>
 
 using namespace bayesmesh;
@@ -38,35 +36,36 @@ int main (int argc, char **argv)
     auto cloud = loadPoints (in);
     std::printf ("loaded %zu points from %s in %.3f s\n", cloud->size (), in.c_str (), load_time.seconds ());
 
-    app::Stopwatch filter_time;
-    DensityOutlierFilter<pcl::PointXYZ> filter;
-    filter.setNumberOfThreads (threads);
-    filter.setInputCloud (cloud);
-    pcl::Indices kept;
-    filter.filter (kept);
-    std::vector<float> densities = filter.getDensities ();
+    std::vector<float> densities;
+    double sigma = 0.0;
     if (args.integer ("-filter", 1) != 0)
     {
-      auto filtered = std::make_shared<pcl::PointCloud<pcl::PointXYZ>> ();
-      pcl::copyPointCloud (*cloud, kept, *filtered);
-      std::vector<float> kept_densities (kept.size ());
-      for (std::size_t j = 0; j < kept.size (); ++j)
-        kept_densities[j] = densities[kept[j]];
-      densities.swap (kept_densities);
-      std::printf ("density filter: sigma %.6g, kept %zu of %zu points in %.3f s\n", filter.getSigma (),
-                   kept.size (), cloud->size (), filter_time.seconds ());
-      cloud = filtered;
+      app::FilteredCloud filtered = app::filterOutliers (cloud, threads);
+      std::printf ("density filter: sigma %.6g, kept %zu of %zu points in %.3f s\n", filtered.sigma,
+                   filtered.cloud->size (), cloud->size (), filtered.seconds);
+      cloud = filtered.cloud;
+      densities = std::move (filtered.densities);
+      sigma = filtered.sigma;
     }
     else
-      std::printf ("densities: sigma %.6g in %.3f s\n", filter.getSigma (), filter_time.seconds ());
-
-    if (!(filter.getSigma () > 0.0) && !args.has ("-k") && !args.has ("-radius"))
+    {
+      app::Stopwatch watch;
+      DensityOutlierFilter<pcl::PointXYZ> filter;
+      filter.setNumberOfThreads (threads);
+      filter.setInputCloud (cloud);
+      pcl::Indices kept;
+      filter.filter (kept);
+      densities = filter.getDensities ();
+      sigma = filter.getSigma ();
+      std::printf ("densities: sigma %.6g in %.3f s\n", sigma, watch.seconds ());
+    }
+    if (!(sigma > 0.0) && !args.has ("-k") && !args.has ("-radius"))
       throw std::runtime_error ("all points coincide: there is no neighbourhood to fit a plane to");
 
     app::Stopwatch weight_time;
     CurvatureWeightEstimation<pcl::PointXYZ> weights;
     weights.setInputCloud (cloud);
-    weights.setDensities (densities, filter.getSigma ());
+    weights.setDensities (densities, sigma);
     weights.setNumberOfThreads (threads);
     weights.setKSearch (args.integer ("-k", 0));
     weights.setRadiusSearch (args.number ("-radius", 0.0));

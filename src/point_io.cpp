@@ -23,7 +23,10 @@
 #include <cstring>
 #include <filesystem>
 #include <limits>
+#include <sstream>
 #include <string_view>
+
+#include <Eigen/Geometry>
 
 #include <pcl/console/print.h>
 #include <pcl/io/lzf.h>
@@ -872,11 +875,55 @@ std::string firstLine(const char* what)
 
 }  // namespace
 
+namespace {
+
+// A Stanford .conf: "bmesh FILE tx ty tz qx qy qz qw" lines, FILE relative to the .conf's folder. Each scan is
+// brought into the common frame as p' = R(q)^T p + t (checked on the dragon scans: the plain R p + t leaves
+// neighbouring scans 20 mm apart, R^T p + t within 0.5 mm). Other lines (camera, mesh) are ignored.
+pcl::PointCloud<pcl::PointXYZ>::Ptr readConf(const std::string& path, const std::string& text)
+{
+  auto merged = std::make_shared<pcl::PointCloud<pcl::PointXYZ>>();
+  std::size_t line_number = 0, scans = 0;
+  std::size_t begin = 0;
+  while (begin < text.size()) {
+    std::size_t end = text.find('\n', begin);
+    if (end == std::string::npos) end = text.size();
+    const std::string line = text.substr(begin, end - begin);
+    begin = end + 1;
+    ++line_number;
+    std::istringstream in(line);
+    std::string keyword, file;
+    if (!(in >> keyword) || keyword != "bmesh") continue;
+    double t[3], q[4];
+    if (!(in >> file >> t[0] >> t[1] >> t[2] >> q[0] >> q[1] >> q[2] >> q[3]))
+      fail("line " + std::to_string(line_number) + ": expected 'bmesh FILE tx ty tz qx qy qz qw'");
+    const Eigen::Matrix3f rt = Eigen::Quaternionf(static_cast<float>(q[3]), static_cast<float>(q[0]),
+                                                  static_cast<float>(q[1]), static_cast<float>(q[2]))
+                                   .normalized().toRotationMatrix().transpose();
+    const Eigen::Vector3f translation(static_cast<float>(t[0]), static_cast<float>(t[1]), static_cast<float>(t[2]));
+    const auto scan = loadPoints((fs::path(path).parent_path() / file).string());
+    for (const auto& p : *scan) {
+      pcl::PointXYZ moved;
+      moved.getVector3fMap() = rt * p.getVector3fMap() + translation;
+      merged->push_back(moved);
+    }
+    ++scans;
+  }
+  if (scans == 0) fail("no 'bmesh' line");
+  return merged;
+}
+
+}  // namespace
+
 pcl::PointCloud<pcl::PointXYZ>::Ptr loadPoints(const std::string& path)
 {
   try {
     const std::string ext = extensionOf(path);
     const std::string e = lower(ext);
+    if (e == ".conf") {
+      if (!fs::is_regular_file(path)) fail(fs::exists(path) ? "not a regular file" : "no such file");
+      return readConf(path, readWholeFile(path));
+    }
     void (*reader)(std::string_view, Collector&) = e == ".pcd"                   ? readPcd
                                                    : e == ".ply"                 ? readPly
                                                    : e == ".xyz" || e == ".txt" ? readXyz
@@ -884,7 +931,7 @@ pcl::PointCloud<pcl::PointXYZ>::Ptr loadPoints(const std::string& path)
                                                                                  : nullptr;
     if (!reader)
       fail((ext.empty() ? std::string("no file extension") : "unknown extension '" + ext + "'") +
-           " (expected .pcd, .ply, .xyz, .txt or .off)");
+           " (expected .pcd, .ply, .xyz, .txt, .off or .conf)");
     std::error_code ec;
     const fs::file_status st = fs::status(path, ec);
     if (st.type() == fs::file_type::none) fail(ec.message());

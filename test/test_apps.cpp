@@ -15,7 +15,7 @@ namespace fs = std::filesystem;
 namespace {
 
 const std::string kBin = BAYESMESH_BIN_DIR;
-const char *const kApps[] = {"bayesmesh_density_filter", "bayesmesh_weights"};
+const char *const kApps[] = {"bayesmesh_density_filter", "bayesmesh_weights", "bayesmesh_shrink"};
 
 struct Result
 {

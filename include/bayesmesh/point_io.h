@@ -19,7 +19,8 @@ class IoError : public std::runtime_error {
 
 // Reads points from .pcd (ascii, binary, binary_compressed), .ply (ascii and binary, any vertex element
 // incl. meshes and Stanford range scans with `element range_grid`), .xyz / .txt (ASCII lines "x y z ...",
-// extra columns ignored, blank lines and '#' lines skipped) and .off (ASCII OFF/COFF/NOFF..., vertices only).
+// extra columns ignored, blank lines and '#' lines skipped), .off (ASCII OFF/COFF/NOFF..., vertices only) and
+// .conf (Stanford range-scan alignment: the listed scans, each moved into the common frame, merged).
 // The extension decides the format, case-insensitive. Non-finite points are dropped; the result is
 // unorganized (height 1) and dense. Throws IoError when the file is missing, is a directory, is empty, is
 // not a well-formed file of that format (malformed lines are errors naming the line), has an unknown

@@ -1,0 +1,84 @@
+#pragma once
+
+#include <bayesmesh/bayesian_shrink_core.h>
+#include <bayesmesh/point_types.h>
+
+#include <pcl/surface/processing.h>
+
+#include <vector>
+
+namespace bayesmesh {
+
+/** \brief Moves every point to the most probable surface: the Bayesian shrinking iteration of paper sections
+  * 3-4, then the density filter again for the detached outliers.
+  *
+  * Each iteration, over a fixed graph of the k nearest neighbours (k = 64 by default, found once on the input):
+  * - recomputed: every point's PCA normal and curvature penalty (3)-(4), and so its weight w = Ds * Cur (5),
+  *   from the current positions: as the noise goes the neighbourhoods flatten, Cur rises and the weights with
+  *   it. The densities Ds are those of the input (the points move by about the noise, which barely changes a
+  *   kernel sum of width sigma), and so is the graph (a kd-tree a pass would cost more than the pass).
+  * - the update: every point goes to the minimiser of alpha (n . (x - c))^2 + (1 - alpha) phi_x / sum c_i, the
+  *   manifold term (10) and the prior (7) as shares of one step (alpha = 2 eps^2 Cur); the derivation from
+  *   (12)-(15) is at the update in src/bayesian_shrink_core.cpp.
+  * - cooling: after fullSteps iterations (4 by default) each step is half the previous one.
+  * It stops when every point moved less than 1e-2 sigma in an iteration, or at maxIterations (30), reported as
+  * not converged. sigma is the density filter's window width.
+  *
+  * Input: any xyz cloud, already rid of its gross outliers (DensityOutlierFilter). Densities: setDensities()
+  * with the filter's, or computed here. Output: the shrunk points that survive the final density filter, with
+  * their PCA normals (unoriented); getRemovedIndices() lists the input points that did not.
+  */
+template <typename PointInT, typename PointOutT = PointWeighted>
+class BayesianShrink : public pcl::CloudSurfaceProcessing<PointInT, PointOutT>
+{
+public:
+  using Ptr = std::shared_ptr<BayesianShrink<PointInT, PointOutT>>;
+  using ConstPtr = std::shared_ptr<const BayesianShrink<PointInT, PointOutT>>;
+
+  /** eps of (10), 0.4-0.6 (default 0.5: the curvature biases of the two terms cancel). */
+  void setEpsilon (double epsilon) { options_.epsilon = epsilon; }
+  double getEpsilon () const { return options_.epsilon; }
+  /** k of the neighbour graph (default 64). */
+  void setNeighbours (int k) { options_.neighbours = k; }
+  int getNeighbours () const { return options_.neighbours; }
+  void setMaxIterations (int iterations) { options_.max_iterations = iterations; }
+  int getMaxIterations () const { return options_.max_iterations; }
+  /** Iterations at full step length before the cooling (default 4). */
+  void setFullSteps (int steps) { options_.full_steps = steps; }
+  /** Run the density filter on the shrunk points (default true). */
+  void setFinalFilter (bool enabled) { final_filter_ = enabled; }
+  void setNumberOfThreads (int threads) { options_.threads = threads; }
+
+  /** Densities Ds (1), one per point of the input cloud, and their window width sigma. */
+  void setDensities (const std::vector<float> &densities, double sigma)
+  {
+    densities_ = densities;
+    sigma_ = sigma;
+  }
+
+  int getIterations () const { return iterations_; }
+  double getLastDisplacement () const { return last_displacement_; }
+  bool hasConverged () const { return converged_; }
+  double getSigma () const { return sigma_; }
+  /** Input points not in the output: non-finite, or removed by the final filter. */
+  const pcl::Indices &getRemovedIndices () const { return removed_; }
+
+protected:
+  void performProcessing (pcl::PointCloud<PointOutT> &output) override;
+
+private:
+  ShrinkOptions options_;
+  bool final_filter_ = true;
+  std::vector<float> densities_;
+  double sigma_ = 0.0;
+  int iterations_ = 0;
+  double last_displacement_ = 0.0;
+  bool converged_ = false;
+  pcl::Indices removed_;
+};
+
+}  // namespace bayesmesh
+
+#ifdef PCL_NO_PRECOMPILE
+#include <bayesmesh/impl/bayesian_shrink.hpp>
+#endif

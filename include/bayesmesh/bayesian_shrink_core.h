@@ -1,0 +1,37 @@
+#pragma once
+// The Bayesian shrinking iteration of paper sections 3-4 on plain arrays: the non-template core of
+// BayesianShrink, compiled once whatever the point type.
+
+#include <Eigen/Core>
+
+#include <cstddef>
+#include <vector>
+
+namespace bayesmesh {
+
+struct ShrinkOptions
+{
+  double epsilon = 0.5;         // (10): the manifold term's ratio, 0.4-0.6
+  int neighbours = 64;          // k of the neighbour graph SPT(p)
+  int max_iterations = 30;
+  double stop_fraction = 1e-2;  // stop when every point moves less than this times sigma
+  double robust_scale = 1.0;    // residual scale of the robust weights, times sigma
+  int full_steps = 4;           // iterations at full step length; later ones halve it each time
+  int threads = 0;
+};
+
+struct ShrinkState
+{
+  std::vector<Eigen::Vector3f> points;   // in: positions; out: shrunk positions
+  std::vector<Eigen::Vector3f> normals;  // out: PCA normals at the final positions (unoriented)
+  std::vector<float> penalty;            // out: Cur (4) at the final positions
+  std::vector<float> curvature;          // out: surface variation l1 / (l1 + l2 + l3)
+  int iterations = 0;
+  double last_displacement = 0.0;        // the largest move of the last iteration
+  bool converged = false;
+};
+
+/** Runs the iteration on \a state.points with fixed densities Ds (1) and window width sigma. */
+void shrinkPoints (ShrinkState &state, const std::vector<float> &densities, double sigma, const ShrinkOptions &options);
+
+}  // namespace bayesmesh

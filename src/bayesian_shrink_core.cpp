@@ -1,0 +1,199 @@
+#include <bayesmesh/bayesian_shrink_core.h>
+#include <bayesmesh/neighbours.h>
+
+#include <Eigen/Eigenvalues>
+#include <omp.h>
+
+#include <algorithm>
+#include <cmath>
+
+namespace bayesmesh {
+
+namespace {
+
+struct LocalFrame
+{
+  Eigen::Vector3f normal;
+  float penalty;    // (4)
+  float curvature;  // l1 / (l1 + l2 + l3)
+};
+
+// (3): PCA of the point and its graph neighbours about their centre, in double so that scanner coordinates far
+// from the origin keep their small eigenvalues.
+LocalFrame pca (const std::vector<Eigen::Vector3f> &x, std::size_t u, const std::uint32_t *nb, int count)
+{
+  Eigen::Vector3d q = x[u].cast<double> ();
+  for (int j = 0; j < count; ++j)
+    q += x[nb[j]].cast<double> ();
+  q /= count + 1.0;
+  Eigen::Matrix3d m = (x[u].cast<double> () - q) * (x[u].cast<double> () - q).transpose ();
+  for (int j = 0; j < count; ++j)
+  {
+    const Eigen::Vector3d d = x[nb[j]].cast<double> () - q;
+    m.noalias () += d * d.transpose ();
+  }
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig (m);
+  const Eigen::Vector3d l = eig.eigenvalues ().cwiseMax (0.0);
+  LocalFrame f;
+  f.normal = eig.eigenvectors ().col (0).cast<float> ();
+  f.penalty = l[2] > 0.0 ? static_cast<float> ((l[1] - l[0]) / l[2]) : 0.0f;
+  f.curvature = l.sum () > 0.0 ? static_cast<float> (l[0] / l.sum ()) : 0.0f;
+  return f;
+}
+
+// Minimiser of the quadric x^T A x - 2 b^T x near x0: a Newton step from x0 in the directions the quadric
+// constrains (eigenvalues above a tenth of the largest). On a plane A has rank one and the point moves along
+// the normal only; beside a crease rank two; at a corner three. Weak directions would send it along the surface.
+Eigen::Vector3d minimiseNear (const Eigen::Matrix3d &a, const Eigen::Vector3d &b, const Eigen::Vector3d &x0)
+{
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig (a);
+  const Eigen::Vector3d l = eig.eigenvalues ();
+  const Eigen::Vector3d g = b - a * x0;
+  Eigen::Vector3d step = Eigen::Vector3d::Zero ();
+  for (int j = 2; j >= 0; --j)
+    if (l[j] > 0.1 * l[2] && l[j] > 0.0)
+      step += eig.eigenvectors ().col (j) * (eig.eigenvectors ().col (j).dot (g) / l[j]);
+  return x0 + step;
+}
+
+}  // namespace
+
+void shrinkPoints (ShrinkState &state, const std::vector<float> &densities, double sigma, const ShrinkOptions &o)
+{
+  const std::size_t n = state.points.size ();
+  state.iterations = 0;
+  state.last_displacement = 0.0;
+  state.converged = false;
+  UniquePoints unique = mergeDuplicates (state.points);
+  const std::size_t m = unique.size ();
+  const int k = std::max (1, o.neighbours);
+
+  // The neighbour graph SPT(p) is found once, on the input: points move by about the noise, far less than a
+  // neighbourhood, and a kd-tree per iteration would cost more than the iteration itself.
+  std::vector<std::uint32_t> graph (m * k);
+  std::vector<int> degree (m, 0);
+  forEachNearestNeighbours (unique.xyz, k, o.threads, [&] (std::size_t u, const int *nb, const float *, int count) {
+    std::copy (nb, nb + count, &graph[u * k]);
+    degree[u] = count;
+  });
+
+  std::vector<Eigen::Vector3f> x (m), next (m);
+  for (std::size_t u = 0; u < m; ++u)
+    x[u] = unique.point (u);
+  std::vector<float> ds (m, 0.0f);
+  for (std::size_t i = 0; i < n; ++i)
+    ds[unique.point_to_unique[i]] = densities[i];
+  std::vector<LocalFrame> frame (m);
+  std::vector<float> weight (m);
+
+  const double alpha = std::clamp (2.0 * o.epsilon * o.epsilon, 0.0, 1.0);
+  const double inv_two_h2 = 1.0 / (2.0 * std::pow (o.robust_scale * sigma, 2));
+  const double stop = o.stop_fraction * sigma;
+  const int threads = threadCount (o.threads);
+
+  auto refreshFrames = [&] {
+#pragma omp parallel for schedule(static) num_threads(threads)
+    for (std::ptrdiff_t u = 0; u < static_cast<std::ptrdiff_t> (m); ++u)
+    {
+      frame[u] = degree[u] >= 2 ? pca (x, u, &graph[u * k], degree[u]) : LocalFrame{Eigen::Vector3f::Zero (), 0.f, 0.f};
+      weight[u] = ds[u] * frame[u].penalty;  // (5), recomputed as the points settle
+    }
+  };
+
+  // Fewer than three distinct points, or no window width (all points equal), leave nothing to move towards.
+  const bool movable = m >= 3 && sigma > 0.0;
+  state.converged = !movable;
+  for (int it = 0; movable && it < o.max_iterations; ++it)
+  {
+    refreshFrames ();
+    // Cur of a smooth surface sits below 1 where it bends; what marks an edge is a Cur well below the cloud's own.
+    std::vector<float> sorted_penalty (m);
+    for (std::size_t u = 0; u < m; ++u)
+      sorted_penalty[u] = frame[u].penalty;
+    std::nth_element (sorted_penalty.begin (), sorted_penalty.begin () + m / 2, sorted_penalty.end ());
+    const double typical_penalty = std::max (1e-6f, sorted_penalty[m / 2]);
+    const float step_scale = it < o.full_steps ? 1.0f : std::ldexp (1.0f, o.full_steps - it);
+    double max_move = 0.0;
+#pragma omp parallel for schedule(static) num_threads(threads) reduction(max : max_move)
+    for (std::ptrdiff_t u = 0; u < static_cast<std::ptrdiff_t> (m); ++u)
+    {
+      next[u] = x[u];
+      if (degree[u] < 2)
+        continue;
+      const Eigen::Vector3d xu = x[u].cast<double> ();
+
+      // (7) prior phi_x = sum_i (w_i n_i . (x - p_i))^2 over the neighbours' planes, each weighted also by how
+      // well x already fits it (robust weight g_i, scale sigma), so that a point beside an edge is held by its
+      // own face's planes. As a quadric: A = sum c_i n_i n_i^T, b = sum c_i n_i (n_i . p_i), c_i = w_i^2 g_i.
+      Eigen::Matrix3d a_prior = Eigen::Matrix3d::Zero ();
+      Eigen::Vector3d b_prior = Eigen::Vector3d::Zero (), centroid = Eigen::Vector3d::Zero ();
+      double c_sum = 0.0, w_sum = 0.0;
+      for (int j = -1; j < degree[u]; ++j)
+      {
+        const std::size_t i = j < 0 ? static_cast<std::size_t> (u) : graph[u * k + j];
+        const Eigen::Vector3d ni = frame[i].normal.cast<double> ();
+        const Eigen::Vector3d pi = x[i].cast<double> ();
+        const double wi = weight[i];
+        centroid += wi * pi;
+        w_sum += wi;
+        const double r = ni.dot (xu - pi);
+        const double c = wi * wi * std::exp (-r * r * inv_two_h2);
+        a_prior.noalias () += c * ni * ni.transpose ();
+        b_prior += c * ni * ni.dot (pi);
+        c_sum += c;
+      }
+      if (!(c_sum > 0.0) || !(w_sum > 0.0))
+        continue;
+      centroid /= w_sum;
+      const Eigen::Vector3d nu = frame[u].normal.cast<double> ();
+
+      // (10) manifold term phi(x) = eps n(x) . (x - c), c the weighted centroid, n(x) the point's PCA normal.
+      // Update (15), derived. (12) is ascended by descending phi(x)^2 and phi_x; both are quadratic in x, and
+      // the factors 2 eps^2 and 1 / sum w_i^2 of (13)-(15) are their gradient scales. Printed as is, the step is
+      // the prior's whole projection plus 2 eps^2 of the manifold's: 1.5 projections, which overshoots and never
+      // settles. Here the two are shares of one step, alpha = 2 eps^2 and 1 - alpha, and the step goes to the
+      // minimiser of
+      //   E(x) = alpha (n . (x - c))^2 + (1 - alpha) phi_x / sum_i c_i,
+      // so neither term's residual can grow: the point moves toward the weighted tangent planes, never away
+      // (a test checks it). On a sphere the neighbours' tangent planes lie outside the surface and the centroid
+      // inside by the same amount; equal shares (eps = 0.5) cancel them, which is why a larger eps shrinks.
+      // The point's own PCA normal and centroid are blends across an edge; where its Cur is below the cloud's
+      // typical (median) one the manifold term steps back and the neighbours' planes of the prior hold the point.
+      // Elsewhere the shares stay alpha and 1 - alpha, whose curvature biases cancel.
+      const double alpha_u = alpha * std::pow (std::min (1.0, frame[u].penalty / typical_penalty), 3.0);
+      const Eigen::Matrix3d a = alpha_u * nu * nu.transpose () + (1.0 - alpha_u) / c_sum * a_prior;
+      const Eigen::Vector3d b = alpha_u * nu * nu.dot (centroid) + (1.0 - alpha_u) / c_sum * b_prior;
+      Eigen::Vector3f target = minimiseNear (a, b, xu).cast<float> ();
+
+      // Cooling: from iteration full_steps on, each step is half the one before. Left at full length, points
+      // beside edges keep sliding into the creases, one ring after another (measured: 1.3 sigma per iteration
+      // after 40 iterations, and the edges' error growing), so the stopping rule would never be met.
+      target = x[u] + (target - x[u]) * step_scale;
+      next[u] = target;
+      max_move = std::max (max_move, static_cast<double> ((target - x[u]).norm ()));
+    }
+    x.swap (next);
+    state.iterations = it + 1;
+    state.last_displacement = max_move;
+    if (max_move < stop)
+    {
+      state.converged = true;
+      break;
+    }
+  }
+
+  refreshFrames ();
+  state.normals.resize (n);
+  state.penalty.resize (n);
+  state.curvature.resize (n);
+  for (std::size_t i = 0; i < n; ++i)
+  {
+    const std::uint32_t u = unique.point_to_unique[i];
+    state.points[i] = x[u];
+    state.normals[i] = frame[u].normal;
+    state.penalty[i] = frame[u].penalty;
+    state.curvature[i] = frame[u].curvature;
+  }
+}
+
+}  // namespace bayesmesh

@@ -1,0 +1,272 @@
+// BayesianShrink against synthetic shapes with a known surface, and against PCL's MovingLeastSquares.
+#include <bayesmesh/bayesian_shrink.h>
+#include <bayesmesh/density_outlier_filter.h>
+#include <bayesmesh/neighbours.h>
+
+#include <synthetic_shapes.h>
+
+#include <pcl/common/io.h>
+#include <pcl/surface/mls.h>
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+using namespace bayesmesh;
+using bayesmesh::test::Shape;
+
+namespace {
+
+using Cloud = pcl::PointCloud<pcl::PointXYZ>;
+
+test::SampledCloud sample (Shape shape, double noise, double outliers, std::size_t n = 100000)
+{
+  test::SampleOptions o;
+  o.shape = shape;
+  o.noise = noise;
+  o.outlier_fraction = outliers;
+  o.num_points = n;
+  o.seed = 21;
+  return test::sampleShape (o);
+}
+
+// The whole chain a user runs: density filter, then the shrink (weights inside) and its final filter.
+template <typename PointOutT = PointWeighted>
+pcl::PointCloud<PointOutT> pipeline (const Cloud::ConstPtr &cloud, BayesianShrink<pcl::PointXYZ, PointOutT> &shrink)
+{
+  DensityOutlierFilter<pcl::PointXYZ> filter;
+  filter.setInputCloud (cloud);
+  pcl::Indices kept;
+  filter.filter (kept);
+  auto clean = std::make_shared<Cloud> ();
+  pcl::copyPointCloud (*cloud, kept, *clean);
+  std::vector<float> densities;
+  for (const auto i : kept)
+    densities.push_back (filter.getDensities ()[i]);
+  shrink.setInputCloud (clean);
+  shrink.setDensities (densities, filter.getSigma ());
+  pcl::PointCloud<PointOutT> out;
+  shrink.process (out);
+  return out;
+}
+
+struct Accuracy
+{
+  double rms;       // RMS distance to the true surface, fraction of the diagonal
+  double edge_rms;  // the same for points within 1 % of the diagonal of a sharp edge
+  double p99;
+};
+
+template <typename CloudT>
+Accuracy accuracy (const CloudT &cloud, Shape shape)
+{
+  const double diag = test::diagonal (shape);
+  double sum = 0.0, edge_sum = 0.0;
+  std::size_t edge_count = 0;
+  std::vector<double> d;
+  for (const auto &p : cloud)
+  {
+    const Eigen::Vector3d x = p.getVector3fMap ().template cast<double> ();
+    const double e = test::distanceToSurface (shape, x);
+    d.push_back (e);
+    sum += e * e;
+    if (test::distanceToSharpEdge (shape, x) < 0.01 * diag)
+    {
+      edge_sum += e * e;
+      ++edge_count;
+    }
+  }
+  std::sort (d.begin (), d.end ());
+  return {std::sqrt (sum / cloud.size ()) / diag, edge_count ? std::sqrt (edge_sum / edge_count) / diag : 0.0,
+          d[d.size () * 99 / 100] / diag};
+}
+
+double meanSpacing (const Cloud &cloud)
+{
+  std::vector<float> xyz;
+  for (const auto &p : cloud)
+    xyz.insert (xyz.end (), {p.x, p.y, p.z});
+  double sum = 0.0;
+  forEachNearestNeighbours (xyz, 1, 0, [&] (std::size_t, const int *, const float *d2, int count) {
+    sum += count ? std::sqrt (d2[0]) : 0.0;
+  });
+  return sum / cloud.size ();
+}
+
+// PCL's peer: MovingLeastSquares, polynomial order 2, radius 6 x the mean spacing.
+pcl::PointCloud<pcl::PointNormal> movingLeastSquares (const Cloud::ConstPtr &cloud)
+{
+  pcl::MovingLeastSquares<pcl::PointXYZ, pcl::PointNormal> mls;
+  mls.setInputCloud (cloud);
+  mls.setPolynomialOrder (2);
+  mls.setSearchRadius (6.0 * meanSpacing (*cloud));
+  mls.setComputeNormals (true);
+  mls.setNumberOfThreads (2);
+  pcl::PointCloud<pcl::PointNormal> out;
+  mls.process (out);
+  return out;
+}
+
+}  // namespace
+
+TEST (BayesianShrink, BoxBeatsMovingLeastSquaresAndKeepsEdges)
+{
+  const auto s = sample (Shape::Box, 0.005, 0.0);
+  BayesianShrink<pcl::PointXYZ> shrink;
+  const auto ours = accuracy (pipeline (s.cloud, shrink), Shape::Box);
+  const auto input = accuracy (*s.cloud, Shape::Box);
+  const auto mls = accuracy (movingLeastSquares (s.cloud), Shape::Box);
+  RecordProperty ("rms_input", std::to_string (input.rms));
+  RecordProperty ("rms_ours", std::to_string (ours.rms));
+  RecordProperty ("rms_mls", std::to_string (mls.rms));
+  std::printf ("RMS / diagonal: input %.4f%%, ours %.4f%% (edges %.4f%%), MLS %.4f%% (edges %.4f%%)\n",
+               100 * input.rms, 100 * ours.rms, 100 * ours.edge_rms, 100 * mls.rms, 100 * mls.edge_rms);
+  EXPECT_LE (ours.rms, 0.3 * input.rms);
+  EXPECT_LE (ours.rms, mls.rms);
+  EXPECT_LE (ours.edge_rms, mls.edge_rms);
+  EXPECT_TRUE (shrink.hasConverged ());
+}
+
+TEST (BayesianShrink, SphereDoesNotShrink)
+{
+  const auto s = sample (Shape::Sphere, 0.005, 0.0);
+  BayesianShrink<pcl::PointXYZ, pcl::PointNormal> shrink;
+  const auto out = pipeline (s.cloud, shrink);
+  double radius = 0.0;
+  for (const auto &p : out)
+    radius += p.getVector3fMap ().norm ();
+  radius /= out.size ();
+  EXPECT_LE (std::abs (radius - 1.0), 0.0005 * test::diagonal (Shape::Sphere));
+  // The normals are the sphere's (unoriented).
+  std::size_t good = 0;
+  for (const auto &p : out)
+    good += std::abs (p.getNormalVector3fMap ().dot (p.getVector3fMap ().normalized ())) > 0.99f;
+  EXPECT_GT (good, out.size () * 95 / 100);
+}
+
+TEST (BayesianShrink, DetachedOutliersGo)
+{
+  const auto s = sample (Shape::Torus, 0.01, 0.20);
+  BayesianShrink<pcl::PointXYZ> shrink;
+  const auto out = pipeline (s.cloud, shrink);
+  EXPECT_LE (accuracy (out, Shape::Torus).p99, 0.01);
+  EXPECT_GT (out.size (), 0.9 * 0.8 * s.cloud->size ());
+}
+
+TEST (BayesianShrink, ConvergesOnEveryShape)
+{
+  for (const Shape shape : {Shape::Sphere, Shape::Box, Shape::Cylinder, Shape::Torus})
+  {
+    const auto s = sample (shape, 0.005, 0.05, 50000);
+    BayesianShrink<pcl::PointXYZ> shrink;
+    pipeline (s.cloud, shrink);
+    EXPECT_TRUE (shrink.hasConverged ()) << test::shapeName (shape);
+    EXPECT_LT (shrink.getIterations (), shrink.getMaxIterations ()) << test::shapeName (shape);
+    EXPECT_LT (shrink.getLastDisplacement (), 1e-2 * shrink.getSigma ()) << test::shapeName (shape);
+  }
+}
+
+TEST (BayesianShrink, FullStepsGetCloser)
+{
+  // The update moves points toward the weighted tangent planes, never away: on a smooth surface the error
+  // falls with each full step. Not asserted beyond them: measured on this 30,000-point sphere, the cooling
+  // steps that follow let the error creep up by 2 % (0.0690 % after 4 steps, 0.0704 % after 6), the points
+  // whose Cur is below the median taking less of the centroid's pull; on a cylinder the full steps after the
+  // second trade a little of the edges for the faces.
+  const auto s = sample (Shape::Sphere, 0.005, 0.0, 30000);
+  double last = accuracy (*s.cloud, Shape::Sphere).rms;
+  for (int iterations = 1; iterations <= 4; ++iterations)
+  {
+    BayesianShrink<pcl::PointXYZ> shrink;
+    shrink.setMaxIterations (iterations);
+    shrink.setFinalFilter (false);
+    const double rms = accuracy (pipeline (s.cloud, shrink), Shape::Sphere).rms;
+    EXPECT_LT (rms, last) << iterations << " iterations";
+    last = rms;
+  }
+
+  // One point lifted off a clean plane goes back toward it, and not past it.
+  auto plane = std::make_shared<Cloud> (*sample (Shape::Plane, 0.0, 0.0, 20000).cloud);
+  std::size_t centre = 0;
+  for (std::size_t i = 0; i < plane->size (); ++i)
+    if ((*plane)[i].getVector3fMap ().norm () < (*plane)[centre].getVector3fMap ().norm ())
+      centre = i;
+  const float lift = 0.004f;
+  (*plane)[centre].z = lift;
+  BayesianShrink<pcl::PointXYZ> one;
+  one.setMaxIterations (1);
+  one.setFinalFilter (false);
+  one.setInputCloud (plane);
+  pcl::PointCloud<PointWeighted> out;
+  one.process (out);
+  ASSERT_EQ (out.size (), plane->size ());
+  EXPECT_LT (out[centre].z, 0.9f * lift);
+  EXPECT_GE (out[centre].z, -0.1f * lift);
+}
+
+TEST (BayesianShrink, DeterministicAcrossThreadCounts)
+{
+  const auto s = sample (Shape::Box, 0.005, 0.05, 20000);
+  BayesianShrink<pcl::PointXYZ> one, two;
+  one.setNumberOfThreads (1);
+  two.setNumberOfThreads (2);
+  const auto a = pipeline (s.cloud, one), b = pipeline (s.cloud, two);
+  ASSERT_EQ (a.size (), b.size ());
+  for (std::size_t i = 0; i < a.size (); ++i)
+  {
+    ASSERT_EQ (a[i].x, b[i].x);
+    ASSERT_EQ (a[i].normal_z, b[i].normal_z);
+  }
+}
+
+TEST (BayesianShrink, DegenerateInputs)
+{
+  BayesianShrink<pcl::PointXYZ> shrink;
+  pcl::PointCloud<PointWeighted> out;
+
+  shrink.setInputCloud (std::make_shared<Cloud> ());
+  shrink.process (out);
+  EXPECT_TRUE (out.empty ());
+
+  for (int n = 1; n <= 3; ++n)
+  {
+    auto few = std::make_shared<Cloud> ();
+    for (int i = 0; i < n; ++i)
+      few->push_back (pcl::PointXYZ (float (i), float (i % 2), 0.f));
+    shrink.setInputCloud (few);
+    shrink.process (out);
+    EXPECT_LE (out.size (), std::size_t (n));
+    for (const auto &p : out)
+      EXPECT_TRUE (std::isfinite (p.x));
+  }
+
+  // All duplicates: nothing moves, nothing breaks.
+  auto same = std::make_shared<Cloud> ();
+  same->resize (10000, pcl::PointXYZ (1.f, 2.f, 3.f));
+  shrink.setInputCloud (same);
+  shrink.process (out);
+  EXPECT_EQ (out.size (), same->size ());
+  for (const auto &p : out)
+    EXPECT_EQ (p.x, 1.f);
+
+  // Coplanar: stays on its plane.
+  const auto plane = sample (Shape::Plane, 0.0, 0.0, 10000);
+  shrink.setInputCloud (plane.cloud);
+  shrink.process (out);
+  ASSERT_GT (out.size (), 9900u);
+  for (const auto &p : out)
+    ASSERT_LT (std::abs (p.z), 1e-5f);
+
+  // NaN points are dropped and listed as removed.
+  auto with_nan = std::make_shared<Cloud> (*plane.cloud);
+  (*with_nan)[5].y = std::numeric_limits<float>::quiet_NaN ();
+  with_nan->is_dense = false;
+  shrink.setInputCloud (with_nan);
+  shrink.process (out);
+  EXPECT_NE (std::find (shrink.getRemovedIndices ().begin (), shrink.getRemovedIndices ().end (), 5),
+             shrink.getRemovedIndices ().end ());
+  for (const auto &p : out)
+    EXPECT_TRUE (std::isfinite (p.y));
+}
