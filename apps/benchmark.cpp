@@ -81,6 +81,9 @@ int main (int argc, char **argv)
       std::printf ("shrink           %.3f s: %d iterations (%s), final filter removed %zu, %zu points left\n",
                    watch.seconds (), shrink.getIterations (), shrink.hasConverged () ? "converged" : "NOT converged",
                    shrink.getRemovedIndices ().size (), result.size ());
+      const auto &t = shrink.getTimings ();
+      std::printf ("  of which: neighbour graph %.3f s, PCA frames and weights %.3f s, updates %.3f s, final filter "
+                   "%.3f s\n", t.graph, t.frames, t.updates, t.final_filter);
       memory ();
     }
     std::printf ("wall time        %.3f s\n", total.seconds ());

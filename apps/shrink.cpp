@@ -13,7 +13,7 @@ int main (int argc, char **argv)
   const std::vector<app::Option> options = {
       {"-epsilon", "E", "ratio of the manifold term (10), 0.4-0.6", "0.5"},
       {"-iterations", "N", "iteration cap", "30"},
-      {"-k", "K", "neighbours in the graph SPT(p)", "64"},
+      {"-k", "K", "neighbours in the graph SPT(p)", "48"},
       {"-filter", "0|1", "remove low-density outliers first", "1"},
       {"-threads", "N", "OpenMP threads, 0 = all cores", "0"},
   };
@@ -34,7 +34,7 @@ int main (int argc, char **argv)
     BayesianShrink<pcl::PointXYZ> shrink;
     shrink.setEpsilon (args.number ("-epsilon", 0.5));
     shrink.setMaxIterations (args.integer ("-iterations", 30));
-    shrink.setNeighbours (args.integer ("-k", 64));
+    shrink.setNeighbours (args.integer ("-k", 48));
     shrink.setNumberOfThreads (threads);
     if (shrink.getEpsilon () <= 0.0 || shrink.getEpsilon () > 0.7 || shrink.getNeighbours () < 3 ||
         shrink.getMaxIterations () < 1)

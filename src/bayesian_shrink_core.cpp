@@ -18,42 +18,43 @@ struct LocalFrame
   float curvature;  // l1 / (l1 + l2 + l3)
 };
 
-// (3): PCA of the point and its graph neighbours about their centre, in double so that scanner coordinates far
-// from the origin keep their small eigenvalues.
+// (3): PCA of the point and its graph neighbours about their centre. Coordinates are taken relative to the
+// point, so that float keeps the small eigenvalues of scans far from the origin.
 LocalFrame pca (const std::vector<Eigen::Vector3f> &x, std::size_t u, const std::uint32_t *nb, int count)
 {
-  Eigen::Vector3d q = x[u].cast<double> ();
+  Eigen::Vector3f q = Eigen::Vector3f::Zero ();
   for (int j = 0; j < count; ++j)
-    q += x[nb[j]].cast<double> ();
-  q /= count + 1.0;
-  Eigen::Matrix3d m = (x[u].cast<double> () - q) * (x[u].cast<double> () - q).transpose ();
+    q += x[nb[j]] - x[u];
+  q /= static_cast<float> (count + 1);
+  Eigen::Matrix3f m = q * q.transpose ();  // the point itself, at -q from the centre
   for (int j = 0; j < count; ++j)
   {
-    const Eigen::Vector3d d = x[nb[j]].cast<double> () - q;
+    const Eigen::Vector3f d = x[nb[j]] - x[u] - q;
     m.noalias () += d * d.transpose ();
   }
-  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig (m);
-  const Eigen::Vector3d l = eig.eigenvalues ().cwiseMax (0.0);
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3f> eig;
+  eig.computeDirect (m);
+  const Eigen::Vector3f l = eig.eigenvalues ().cwiseMax (0.0f);
   LocalFrame f;
-  f.normal = eig.eigenvectors ().col (0).cast<float> ();
-  f.penalty = l[2] > 0.0 ? static_cast<float> ((l[1] - l[0]) / l[2]) : 0.0f;
-  f.curvature = l.sum () > 0.0 ? static_cast<float> (l[0] / l.sum ()) : 0.0f;
+  f.normal = eig.eigenvectors ().col (0).normalized ();
+  f.penalty = l[2] > 0.0f ? (l[1] - l[0]) / l[2] : 0.0f;
+  f.curvature = l.sum () > 0.0f ? l[0] / l.sum () : 0.0f;
   return f;
 }
 
-// Minimiser of the quadric x^T A x - 2 b^T x near x0: a Newton step from x0 in the directions the quadric
-// constrains (eigenvalues above a tenth of the largest). On a plane A has rank one and the point moves along
-// the normal only; beside a crease rank two; at a corner three. Weak directions would send it along the surface.
-Eigen::Vector3d minimiseNear (const Eigen::Matrix3d &a, const Eigen::Vector3d &b, const Eigen::Vector3d &x0)
+// Minimiser of the quadric y^T A y - 2 b^T y near y = 0: a Newton step in the directions the quadric constrains
+// (eigenvalues above a tenth of the largest). On a plane A has rank one and the point moves along the normal
+// only; beside a crease rank two; at a corner three. Weak directions would send it along the surface.
+Eigen::Vector3f minimiseNearZero (const Eigen::Matrix3f &a, const Eigen::Vector3f &b)
 {
-  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig (a);
-  const Eigen::Vector3d l = eig.eigenvalues ();
-  const Eigen::Vector3d g = b - a * x0;
-  Eigen::Vector3d step = Eigen::Vector3d::Zero ();
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3f> eig;
+  eig.computeDirect (a);
+  const Eigen::Vector3f l = eig.eigenvalues ();
+  Eigen::Vector3f step = Eigen::Vector3f::Zero ();
   for (int j = 2; j >= 0; --j)
-    if (l[j] > 0.1 * l[2] && l[j] > 0.0)
-      step += eig.eigenvectors ().col (j) * (eig.eigenvectors ().col (j).dot (g) / l[j]);
-  return x0 + step;
+    if (l[j] > 0.1f * l[2] && l[j] > 0.0f)
+      step += eig.eigenvectors ().col (j) * (eig.eigenvectors ().col (j).dot (b) / l[j]);
+  return step;
 }
 
 }  // namespace
@@ -70,6 +71,10 @@ void shrinkPoints (ShrinkState &state, const std::vector<float> &densities, doub
 
   // The neighbour graph SPT(p) is found once, on the input: points move by about the noise, far less than a
   // neighbourhood, and a kd-tree per iteration would cost more than the iteration itself.
+  using Clock = std::chrono::steady_clock;
+  auto since = [] (Clock::time_point start) { return std::chrono::duration<double> (Clock::now () - start).count (); };
+  auto start = Clock::now ();
+  state.graph_seconds = state.frames_seconds = state.updates_seconds = 0.0;
   std::vector<std::uint32_t> graph (m * k);
   std::vector<int> degree (m, 0);
   forEachNearestNeighbours (unique.xyz, k, o.threads, [&] (std::size_t u, const int *nb, const float *, int count) {
@@ -77,6 +82,7 @@ void shrinkPoints (ShrinkState &state, const std::vector<float> &densities, doub
     degree[u] = count;
   });
 
+  state.graph_seconds = since (start);
   std::vector<Eigen::Vector3f> x (m), next (m);
   for (std::size_t u = 0; u < m; ++u)
     x[u] = unique.point (u);
@@ -86,8 +92,9 @@ void shrinkPoints (ShrinkState &state, const std::vector<float> &densities, doub
   std::vector<LocalFrame> frame (m);
   std::vector<float> weight (m);
 
-  const double alpha = std::clamp (2.0 * o.epsilon * o.epsilon, 0.0, 1.0);
-  const double inv_two_h2 = 1.0 / (2.0 * std::pow (o.robust_scale * sigma, 2));
+  const float alpha = static_cast<float> (std::clamp (2.0 * o.epsilon * o.epsilon, 0.0, 1.0));
+  const float inv_two_h2 = static_cast<float> (1.0 / (2.0 * std::pow (o.robust_scale * sigma, 2)));
+  float typical_penalty = 1.0f;
   const double stop = o.stop_fraction * sigma;
   const int threads = threadCount (o.threads);
 
@@ -105,14 +112,21 @@ void shrinkPoints (ShrinkState &state, const std::vector<float> &densities, doub
   state.converged = !movable;
   for (int it = 0; movable && it < o.max_iterations; ++it)
   {
-    refreshFrames ();
-    // Cur of a smooth surface sits below 1 where it bends; what marks an edge is a Cur well below the cloud's own.
-    std::vector<float> sorted_penalty (m);
-    for (std::size_t u = 0; u < m; ++u)
-      sorted_penalty[u] = frame[u].penalty;
-    std::nth_element (sorted_penalty.begin (), sorted_penalty.begin () + m / 2, sorted_penalty.end ());
-    const double typical_penalty = std::max (1e-6f, sorted_penalty[m / 2]);
-    const float step_scale = it < o.full_steps ? 1.0f : std::ldexp (1.0f, o.full_steps - it);
+    // Frames follow the points during the full steps; the cooling steps move them too little to matter.
+    if (it <= o.full_steps)
+    {
+      start = Clock::now ();
+      refreshFrames ();
+      // Cur of a smooth surface sits below 1 where it bends; an edge is a Cur well below the cloud's own.
+      std::vector<float> sorted_penalty (m);
+      for (std::size_t u = 0; u < m; ++u)
+        sorted_penalty[u] = frame[u].penalty;
+      std::nth_element (sorted_penalty.begin (), sorted_penalty.begin () + m / 2, sorted_penalty.end ());
+      typical_penalty = std::max (1e-6f, sorted_penalty[m / 2]);
+      state.frames_seconds += since (start);
+    }
+    start = Clock::now ();
+    const float step_scale = it < o.full_steps ? 1.0f : std::ldexp (1.0f, 2 * (o.full_steps - it));
     double max_move = 0.0;
 #pragma omp parallel for schedule(static) num_threads(threads) reduction(max : max_move)
     for (std::ptrdiff_t u = 0; u < static_cast<std::ptrdiff_t> (m); ++u)
@@ -120,32 +134,32 @@ void shrinkPoints (ShrinkState &state, const std::vector<float> &densities, doub
       next[u] = x[u];
       if (degree[u] < 2)
         continue;
-      const Eigen::Vector3d xu = x[u].cast<double> ();
 
       // (7) prior phi_x = sum_i (w_i n_i . (x - p_i))^2 over the neighbours' planes, each weighted also by how
       // well x already fits it (robust weight g_i, scale sigma), so that a point beside an edge is held by its
-      // own face's planes. As a quadric: A = sum c_i n_i n_i^T, b = sum c_i n_i (n_i . p_i), c_i = w_i^2 g_i.
-      Eigen::Matrix3d a_prior = Eigen::Matrix3d::Zero ();
-      Eigen::Vector3d b_prior = Eigen::Vector3d::Zero (), centroid = Eigen::Vector3d::Zero ();
-      double c_sum = 0.0, w_sum = 0.0;
+      // own face's planes. As a quadric in y = x - x_u: A = sum c_i n_i n_i^T, b = sum c_i n_i (n_i . d_i),
+      // d_i = p_i - x_u, c_i = w_i^2 g_i.
+      Eigen::Matrix3f a_prior = Eigen::Matrix3f::Zero ();
+      Eigen::Vector3f b_prior = Eigen::Vector3f::Zero (), centroid = Eigen::Vector3f::Zero ();
+      float c_sum = 0.0f, w_sum = 0.0f;
       for (int j = -1; j < degree[u]; ++j)
       {
         const std::size_t i = j < 0 ? static_cast<std::size_t> (u) : graph[u * k + j];
-        const Eigen::Vector3d ni = frame[i].normal.cast<double> ();
-        const Eigen::Vector3d pi = x[i].cast<double> ();
-        const double wi = weight[i];
-        centroid += wi * pi;
+        const Eigen::Vector3f &ni = frame[i].normal;
+        const Eigen::Vector3f d = x[i] - x[u];
+        const float wi = weight[i];
+        centroid += wi * d;
         w_sum += wi;
-        const double r = ni.dot (xu - pi);
-        const double c = wi * wi * std::exp (-r * r * inv_two_h2);
+        const float r = ni.dot (d);
+        const float c = wi * wi * std::exp (-r * r * inv_two_h2);
         a_prior.noalias () += c * ni * ni.transpose ();
-        b_prior += c * ni * ni.dot (pi);
+        b_prior += (c * r) * ni;
         c_sum += c;
       }
-      if (!(c_sum > 0.0) || !(w_sum > 0.0))
+      if (!(c_sum > 0.0f) || !(w_sum > 0.0f))
         continue;
       centroid /= w_sum;
-      const Eigen::Vector3d nu = frame[u].normal.cast<double> ();
+      const Eigen::Vector3f &nu = frame[u].normal;
 
       // (10) manifold term phi(x) = eps n(x) . (x - c), c the weighted centroid, n(x) the point's PCA normal.
       // Update (15), derived. (12) is ascended by descending phi(x)^2 and phi_x; both are quadratic in x, and
@@ -157,21 +171,22 @@ void shrinkPoints (ShrinkState &state, const std::vector<float> &densities, doub
       // so neither term's residual can grow: the point moves toward the weighted tangent planes, never away
       // (a test checks it). On a sphere the neighbours' tangent planes lie outside the surface and the centroid
       // inside by the same amount; equal shares (eps = 0.5) cancel them, which is why a larger eps shrinks.
-      // The point's own PCA normal and centroid are blends across an edge; where its Cur is below the cloud's
-      // typical (median) one the manifold term steps back and the neighbours' planes of the prior hold the point.
-      // Elsewhere the shares stay alpha and 1 - alpha, whose curvature biases cancel.
-      const double alpha_u = alpha * std::pow (std::min (1.0, frame[u].penalty / typical_penalty), 3.0);
-      const Eigen::Matrix3d a = alpha_u * nu * nu.transpose () + (1.0 - alpha_u) / c_sum * a_prior;
-      const Eigen::Vector3d b = alpha_u * nu * nu.dot (centroid) + (1.0 - alpha_u) / c_sum * b_prior;
-      Eigen::Vector3f target = minimiseNear (a, b, xu).cast<float> ();
+      // The point's own PCA normal and centroid are blends across an edge: where its Cur falls below the
+      // cloud's typical (median) Cur the manifold term steps back (as the cube of the ratio: measured on a box,
+      // linear kept the edges no better than MLS) and the neighbours' planes of the prior hold the point.
+      const float alpha_u = alpha * std::pow (std::min (1.0f, frame[u].penalty / typical_penalty), 3.0f);
+      const Eigen::Matrix3f a = alpha_u * nu * nu.transpose () + (1.0f - alpha_u) / c_sum * a_prior;
+      const Eigen::Vector3f b = alpha_u * nu.dot (centroid) * nu + (1.0f - alpha_u) / c_sum * b_prior;
+      Eigen::Vector3f target = x[u] + minimiseNearZero (a, b);
 
-      // Cooling: from iteration full_steps on, each step is half the one before. Left at full length, points
+      // Cooling: from iteration full_steps on, each step is a quarter of the one before. At full length points
       // beside edges keep sliding into the creases, one ring after another (measured: 1.3 sigma per iteration
       // after 40 iterations, and the edges' error growing), so the stopping rule would never be met.
       target = x[u] + (target - x[u]) * step_scale;
       next[u] = target;
       max_move = std::max (max_move, static_cast<double> ((target - x[u]).norm ()));
     }
+    state.updates_seconds += since (start);
     x.swap (next);
     state.iterations = it + 1;
     state.last_displacement = max_move;

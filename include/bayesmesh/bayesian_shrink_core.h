@@ -4,6 +4,7 @@
 
 #include <Eigen/Core>
 
+#include <chrono>
 #include <cstddef>
 #include <vector>
 
@@ -12,11 +13,11 @@ namespace bayesmesh {
 struct ShrinkOptions
 {
   double epsilon = 0.5;         // (10): the manifold term's ratio, 0.4-0.6
-  int neighbours = 64;          // k of the neighbour graph SPT(p)
+  int neighbours = 48;          // k of the neighbour graph SPT(p)
   int max_iterations = 30;
   double stop_fraction = 1e-2;  // stop when every point moves less than this times sigma
   double robust_scale = 1.0;    // residual scale of the robust weights, times sigma
-  int full_steps = 4;           // iterations at full step length; later ones halve it each time
+  int full_steps = 4;           // iterations at full step length; later ones take a quarter of the last
   int threads = 0;
 };
 
@@ -29,6 +30,9 @@ struct ShrinkState
   int iterations = 0;
   double last_displacement = 0.0;        // the largest move of the last iteration
   bool converged = false;
+  double graph_seconds = 0.0;    // where the time went: the neighbour graph,
+  double frames_seconds = 0.0;   // the PCA frames and weights,
+  double updates_seconds = 0.0;  // and the updates
 };
 
 /** Runs the iteration on \a state.points with fixed densities Ds (1) and window width sigma. */

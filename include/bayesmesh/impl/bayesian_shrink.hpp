@@ -3,6 +3,7 @@
 #include <bayesmesh/bayesian_shrink.h>
 #include <bayesmesh/density_outlier_filter.h>
 
+#include <chrono>
 #include <cmath>
 #include <limits>
 
@@ -77,6 +78,9 @@ void bayesmesh::BayesianShrink<PointInT, PointOutT>::performProcessing (pcl::Poi
     return;
   // Fewer than two distinct points have no sigma: shrinkPoints then moves nothing.
   shrinkPoints (state, ds, sigma_, options_);
+  timings_.graph = state.graph_seconds;
+  timings_.frames = state.frames_seconds;
+  timings_.updates = state.updates_seconds;
   iterations_ = state.iterations;
   last_displacement_ = state.last_displacement;
   converged_ = state.converged;
@@ -90,6 +94,7 @@ void bayesmesh::BayesianShrink<PointInT, PointOutT>::performProcessing (pcl::Poi
   filter.setInputCloud (shrunk);
   filter.setNumberOfThreads (options_.threads);
   pcl::Indices kept;
+  const auto filter_start = std::chrono::steady_clock::now ();
   if (final_filter_)
     filter.filter (kept);
   else
@@ -98,6 +103,7 @@ void bayesmesh::BayesianShrink<PointInT, PointOutT>::performProcessing (pcl::Poi
     for (std::size_t j = 0; j < kept.size (); ++j)
       kept[j] = static_cast<int> (j);
   }
+  timings_.final_filter = std::chrono::duration<double> (std::chrono::steady_clock::now () - filter_start).count ();
   std::vector<char> is_kept (shrunk->size (), 0);
   for (const auto j : kept)
     is_kept[j] = 1;
