@@ -1,4 +1,5 @@
 #include <bayesmesh/bayesian_shrink_core.h>
+#include <bayesmesh/kernel_density.h>
 #include <bayesmesh/neighbours.h>
 
 #include <Eigen/Eigenvalues>
@@ -6,6 +7,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
+#include <utility>
 
 namespace bayesmesh {
 
@@ -65,7 +68,7 @@ void shrinkPoints (ShrinkState &state, const std::vector<float> &densities, doub
   state.iterations = 0;
   state.last_displacement = 0.0;
   state.converged = false;
-  UniquePoints unique = mergeDuplicates (state.points);
+  UniquePoints unique = mergeDuplicates (std::move (state.points));
   const std::size_t m = unique.size ();
   const int k = std::max (1, o.neighbours);
 
@@ -198,9 +201,55 @@ void shrinkPoints (ShrinkState &state, const std::vector<float> &densities, doub
   }
 
   refreshFrames ();
+
+  // Paper 2.2 and 4: points that could not move onto the surface stay sparse; the density filter takes them.
+  // Its support sets come from the graph, re-sorted at the final positions: the points moved by about the
+  // noise, so the nearest kDefaultSupportSize of the graph's k are the support set a new kd-tree would find.
+  start = Clock::now ();
+  std::vector<float> point_density;
+  state.final_sigma = 0.0;
+  double threshold = -1.0;
+  if (o.final_filter)
+  {
+    const int support = std::min (kDefaultSupportSize, k);
+    const bool has_duplicates = m < n;
+    std::vector<float> sq_dist (m * support, std::numeric_limits<float>::infinity ());
+    std::vector<std::uint32_t> neighbour_mult (has_duplicates ? m * support : 0, 0);
+#pragma omp parallel for schedule(static) num_threads(threads)
+    for (std::ptrdiff_t u = 0; u < static_cast<std::ptrdiff_t> (m); ++u)
+    {
+      std::pair<float, std::uint32_t> row[256];
+      const int count = std::min (degree[u], 256);
+      for (int j = 0; j < count; ++j)
+      {
+        const std::uint32_t i = graph[u * k + j];
+        row[j] = {(x[i] - x[u]).squaredNorm (), i};
+      }
+      const int keep = std::min (count, support);
+      std::partial_sort (row, row + keep, row + count);
+      for (int j = 0; j < keep; ++j)
+      {
+        sq_dist[u * support + j] = row[j].first;
+        if (has_duplicates)
+          neighbour_mult[u * support + j] = unique.multiplicity[row[j].second];
+      }
+    }
+    std::vector<std::uint32_t> ().swap (graph);
+    const KernelDensity density (unique.point_to_unique, unique.multiplicity, std::move (sq_dist),
+                                 std::move (neighbour_mult), support, o.threads);
+    KernelDensity::Decision decision = density.decide (0.0, kDefaultWidthFactor);
+    state.final_sigma = decision.sigma;
+    threshold = kDefaultThresholdRatio * decision.mean;
+    point_density = std::move (decision.densities);
+  }
+  state.filter_seconds = since (start);
+
+  state.points.resize (n);
   state.normals.resize (n);
   state.penalty.resize (n);
   state.curvature.resize (n);
+  state.kept.resize (n);
+  state.final_density.resize (n);
   for (std::size_t i = 0; i < n; ++i)
   {
     const std::uint32_t u = unique.point_to_unique[i];
@@ -208,6 +257,8 @@ void shrinkPoints (ShrinkState &state, const std::vector<float> &densities, doub
     state.normals[i] = frame[u].normal;
     state.penalty[i] = frame[u].penalty;
     state.curvature[i] = frame[u].curvature;
+    state.final_density[i] = o.final_filter ? point_density[i] : densities[i];
+    state.kept[i] = !o.final_filter || point_density[i] > threshold;
   }
 }
 

@@ -56,6 +56,47 @@ KernelDensity::KernelDensity (std::vector<Eigen::Vector3f> points, int neighbour
         neighbour_mult_[u * k_ + j] = multiplicity_[nb[j]];
   });
 
+  summarise ();
+}
+
+KernelDensity::KernelDensity (std::vector<std::uint32_t> point_to_unique, std::vector<std::uint32_t> multiplicity,
+                              std::vector<float> sq_dist, std::vector<std::uint32_t> neighbour_multiplicity,
+                              int neighbours, int threads)
+  : k_ (neighbours), threads_ (threads), point_to_unique_ (std::move (point_to_unique)),
+    multiplicity_ (std::move (multiplicity)), sq_dist_ (std::move (sq_dist)),
+    neighbour_mult_ (std::move (neighbour_multiplicity))
+{
+  if (k_ < 1 || sq_dist_.size () != multiplicity_.size () * k_ ||
+      (!neighbour_mult_.empty () && neighbour_mult_.size () != sq_dist_.size ()))
+    throw std::invalid_argument ("KernelDensity: the neighbour table does not match");
+  if (multiplicity_.size () >= 2)
+    summarise ();
+}
+
+KernelDensity::Decision KernelDensity::decide (double user_sigma, double width_factor) const
+{
+  Decision d;
+  if (user_sigma > 0.0)
+    d.sigma = user_sigma;
+  else if (uniqueSize () >= 2)
+  {
+    d.entropy_sigma = minimiseEntropy (&d.curve);
+    d.sigma = width_factor * d.entropy_sigma;
+  }
+  if (d.sigma > 0.0)
+    d.densities = densities (d.sigma);
+  else
+    d.densities.assign (size (), 1.0f);
+  double sum = 0.0;
+  for (const float v : d.densities)
+    sum += v;
+  d.mean = d.densities.empty () ? 0.0 : sum / static_cast<double> (d.densities.size ());
+  return d;
+}
+
+void KernelDensity::summarise ()
+{
+  const std::size_t m = multiplicity_.size ();
   std::vector<float> nearest (m), kth (m);
   for (std::size_t u = 0; u < m; ++u)
   {

@@ -98,7 +98,7 @@ void forEachNearestNeighbours (const std::vector<float> &xyz, int k, int threads
   const int kq = static_cast<int> (std::min<std::size_t> (static_cast<std::size_t> (k) + 1, m));
   flann::SearchParams params (flann::FLANN_CHECKS_UNLIMITED);
   params.cores = threadCount (threads);  // FLANN takes 0 literally
-  const std::size_t chunk = 1 << 16;
+  const std::size_t chunk = 1 << 13;  // result buffers of 8192 x (k + 1): a few MB whatever the cloud
   std::vector<int> idx (chunk * kq), kept_idx (kq);
   std::vector<float> dist (chunk * kq), kept_dist (kq);
   for (std::size_t begin = 0; begin < m; begin += chunk)

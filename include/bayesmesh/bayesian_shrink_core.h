@@ -18,6 +18,7 @@ struct ShrinkOptions
   double stop_fraction = 1e-2;  // stop when every point moves less than this times sigma
   double robust_scale = 1.0;    // residual scale of the robust weights, times sigma
   int full_steps = 4;           // iterations at full step length; later ones take a quarter of the last
+  bool final_filter = true;     // the density filter again on the shrunk points, for the detached outliers
   int threads = 0;
 };
 
@@ -30,12 +31,17 @@ struct ShrinkState
   int iterations = 0;
   double last_displacement = 0.0;        // the largest move of the last iteration
   bool converged = false;
-  double graph_seconds = 0.0;    // where the time went: the neighbour graph,
-  double frames_seconds = 0.0;   // the PCA frames and weights,
-  double updates_seconds = 0.0;  // and the updates
+  std::vector<char> kept;                // out: per point, whether the final density filter kept it
+  std::vector<float> final_density;      // out: per point, its density (1) after the shrink
+  double final_sigma = 0.0;              // out: the final filter's window width
+  double graph_seconds = 0.0;            // where the time went: the neighbour graph,
+  double frames_seconds = 0.0;           // the PCA frames and weights,
+  double updates_seconds = 0.0;          // the updates,
+  double filter_seconds = 0.0;           // and the final filter
 };
 
-/** Runs the iteration on \a state.points with fixed densities Ds (1) and window width sigma. */
+/** Runs the iteration on \a state.points with fixed densities Ds (1) and window width sigma, then (unless
+  * disabled) the density filter of paper 2.2 on the result, over the same neighbour graph. */
 void shrinkPoints (ShrinkState &state, const std::vector<float> &densities, double sigma, const ShrinkOptions &options);
 
 }  // namespace bayesmesh

@@ -84,9 +84,9 @@ protected:
 
 private:
   double user_sigma_ = 0.0;
-  double width_factor_ = 2.0;
-  double ratio_ = 0.4;
-  int k_ = 24;
+  double width_factor_ = kDefaultWidthFactor;
+  double ratio_ = kDefaultThresholdRatio;
+  int k_ = kDefaultSupportSize;
   int threads_ = 0;
 
   double sigma_ = 0.0;

@@ -11,6 +11,11 @@
 namespace bayesmesh {
 
 /** One sample of the entropy curve En(sigma), eq. (2). */
+/** Defaults of the density filter, shared by every stage that runs it. */
+constexpr int kDefaultSupportSize = 24;       // k of the support set SPT(p)
+constexpr double kDefaultWidthFactor = 2.0;   // decision width = factor x the entropy minimiser
+constexpr double kDefaultThresholdRatio = 0.4;
+
 struct EntropySample
 {
   double sigma;
@@ -30,6 +35,13 @@ public:
   /** \param points finite points, released as soon as the duplicates are merged (peak memory);
     * \param neighbours k (distinct neighbours per point); \param threads 0 = OpenMP default. */
   KernelDensity (std::vector<Eigen::Vector3f> points, int neighbours, int threads);
+
+  /** From a neighbour table another stage already has: row u of \a sq_dist (k entries) holds the squared
+    * distances from distinct point u to its nearest distinct neighbours, ascending, +inf past the last;
+    * \a neighbour_multiplicity has the same shape, or is empty when every point is distinct. */
+  KernelDensity (std::vector<std::uint32_t> point_to_unique, std::vector<std::uint32_t> multiplicity,
+                 std::vector<float> sq_dist, std::vector<std::uint32_t> neighbour_multiplicity, int neighbours,
+                 int threads);
 
   std::size_t size () const { return point_to_unique_.size (); }
   std::size_t uniqueSize () const { return multiplicity_.size (); }
@@ -52,7 +64,22 @@ public:
     * refinement around the best sample. The scanned samples (sorted by sigma) go to \a curve. */
   double minimiseEntropy (std::vector<EntropySample> *curve = nullptr) const;
 
+  /** The outlier decision of DensityOutlierFilter: the window width (\a user_sigma if positive, else
+    * \a width_factor times the entropy minimiser), the densities (1) there and their mean. With fewer than two
+    * distinct points and no user sigma, sigma is 0 and every density 1 (nothing is sparser than the rest). */
+  struct Decision
+  {
+    double sigma = 0.0;
+    double entropy_sigma = 0.0;
+    double mean = 0.0;
+    std::vector<float> densities;
+    std::vector<EntropySample> curve;
+  };
+  Decision decide (double user_sigma, double width_factor) const;
+
 private:
+  void summarise ();
+
   // Density per unique point, times n (the 1/n of (1) is applied by the callers that need it).
   void uniqueDensities (double sigma, std::vector<double> &out) const;
 

@@ -3,7 +3,6 @@
 #include <bayesmesh/bayesian_shrink.h>
 #include <bayesmesh/density_outlier_filter.h>
 
-#include <chrono>
 #include <cmath>
 #include <limits>
 
@@ -77,6 +76,7 @@ void bayesmesh::BayesianShrink<PointInT, PointOutT>::performProcessing (pcl::Poi
   if (state.points.empty ())
     return;
   // Fewer than two distinct points have no sigma: shrinkPoints then moves nothing.
+  options_.final_filter = final_filter_;
   shrinkPoints (state, ds, sigma_, options_);
   timings_.graph = state.graph_seconds;
   timings_.frames = state.frames_seconds;
@@ -85,41 +85,19 @@ void bayesmesh::BayesianShrink<PointInT, PointOutT>::performProcessing (pcl::Poi
   last_displacement_ = state.last_displacement;
   converged_ = state.converged;
 
-  // Paper 2.2 and 4: the points that could not move onto the surface are left sparse; the filter takes them.
-  auto shrunk = std::make_shared<pcl::PointCloud<pcl::PointXYZ>> ();
-  shrunk->resize (state.points.size ());
+  timings_.final_filter = state.filter_seconds;
   for (std::size_t j = 0; j < state.points.size (); ++j)
-    (*shrunk)[j].getVector3fMap () = state.points[j];
-  DensityOutlierFilter<pcl::PointXYZ> filter;
-  filter.setInputCloud (shrunk);
-  filter.setNumberOfThreads (options_.threads);
-  pcl::Indices kept;
-  const auto filter_start = std::chrono::steady_clock::now ();
-  if (final_filter_)
-    filter.filter (kept);
-  else
   {
-    kept.resize (shrunk->size ());
-    for (std::size_t j = 0; j < kept.size (); ++j)
-      kept[j] = static_cast<int> (j);
-  }
-  timings_.final_filter = std::chrono::duration<double> (std::chrono::steady_clock::now () - filter_start).count ();
-  std::vector<char> is_kept (shrunk->size (), 0);
-  for (const auto j : kept)
-    is_kept[j] = 1;
-  for (std::size_t j = 0; j < shrunk->size (); ++j)
-    if (!is_kept[j])
+    if (!state.kept[j])
+    {
       removed_.push_back (origin[j]);
-
-  output.resize (kept.size ());
-  for (std::size_t o = 0; o < kept.size (); ++o)
-  {
-    const int j = kept[o];
-    PointOutT &p = output[o];
+      continue;
+    }
+    PointOutT p;
     pcl::copyPoint (cloud[origin[j]], p);  // carries colour, intensity, ... where both types have them
     p.getVector3fMap () = state.points[j];
-    const float density = final_filter_ ? filter.getDensities ()[j] : ds[j];
-    detail::writeShrunk (p, state.normals[j], state.curvature[j], state.penalty[j], density);
+    detail::writeShrunk (p, state.normals[j], state.curvature[j], state.penalty[j], state.final_density[j]);
+    output.push_back (p);
   }
   output.width = static_cast<std::uint32_t> (output.size ());
   output.height = 1;

@@ -43,26 +43,13 @@ void bayesmesh::DensityOutlierFilter<PointT>::applyFilter (pcl::Indices &indices
     return;
   }
 
-  std::vector<float> ds;
-  {
-    KernelDensity density (std::move (points), k_, threads_);
-    if (user_sigma_ > 0.0)
-      sigma_ = user_sigma_;
-    else if (density.uniqueSize () >= 2)
-    {
-      entropy_sigma_ = density.minimiseEntropy (&curve_);
-      sigma_ = width_factor_ * entropy_sigma_;
-    }
-    if (sigma_ > 0.0)
-      ds = density.densities (sigma_);
-    else  // fewer than two distinct points: nothing is sparser than anything else
-      ds.assign (origin.size (), 1.0f);
-  }
-
-  double sum = 0.0;
-  for (const float d : ds)
-    sum += d;
-  mean_density_ = sum / static_cast<double> (ds.size ());
+  KernelDensity::Decision decision =
+      KernelDensity (std::move (points), k_, threads_).decide (user_sigma_, width_factor_);
+  sigma_ = decision.sigma;
+  entropy_sigma_ = decision.entropy_sigma;
+  mean_density_ = decision.mean;
+  curve_ = std::move (decision.curve);
+  const std::vector<float> &ds = decision.densities;
   const double xi = ratio_ * mean_density_;
 
   densities_.assign (cloud.size (), std::numeric_limits<float>::quiet_NaN ());
