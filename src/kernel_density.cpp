@@ -200,7 +200,7 @@ double KernelDensity::minimiseEntropy (std::vector<EntropySample> *curve) const
   const double g = 0.5 * (std::sqrt (5.0) - 1.0);
   double x1 = b - g * (b - a), x2 = a + g * (b - a);
   double f1 = sample (std::exp (x1)), f2 = sample (std::exp (x2));
-  while (b - a > 1e-3)
+  while (b - a > 4e-3)  // log sigma: sigma to 0.2 %
   {
     if (f1 < f2)
     {
