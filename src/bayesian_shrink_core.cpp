@@ -72,12 +72,13 @@ void shrinkPoints (ShrinkState &state, const std::vector<float> &densities, doub
   const std::size_t m = unique.size ();
   const int k = std::max (1, o.neighbours);
 
-  // The neighbour graph SPT(p) is found once, on the input: points move by about the noise, far less than a
-  // neighbourhood, and a kd-tree per iteration would cost more than the iteration itself.
   using Clock = std::chrono::steady_clock;
   auto since = [] (Clock::time_point start) { return std::chrono::duration<double> (Clock::now () - start).count (); };
   auto start = Clock::now ();
   state.graph_seconds = state.frames_seconds = state.updates_seconds = 0.0;
+
+  // The neighbour graph SPT(p) is found once, on the input: points move by about the noise, far less than a
+  // neighbourhood, and a kd-tree per iteration would cost more than the iteration itself.
   std::vector<std::uint32_t> graph (m * k);
   std::vector<int> degree (m, 0);
   forEachNearestNeighbours (unique.xyz, k, o.threads, [&] (std::size_t u, const int *nb, const float *, int count) {
