@@ -28,6 +28,7 @@ add_library(bayesmesh
   src/curvature_weight_estimation.cpp
   src/bayesian_shrink_core.cpp
   src/bayesian_shrink.cpp
+  src/sphere_cover.cpp
 )
 add_library(bayesmesh::bayesmesh ALIAS bayesmesh)
 target_include_directories(bayesmesh PUBLIC

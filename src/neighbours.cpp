@@ -126,4 +126,38 @@ void forEachNearestNeighbours (const std::vector<float> &xyz, int k, int threads
   }
 }
 
+struct RadiusIndex::Tree
+{
+  flann::Matrix<float> data;
+  flann::KDTreeSingleIndex<flann::L2_Simple<float>> index;
+  explicit Tree (const std::vector<float> &xyz)
+    : data (const_cast<float *> (xyz.data ()), xyz.size () / 3, 3),
+      index (data, flann::KDTreeSingleIndexParams (15, false))
+  {
+    if (!xyz.empty ())
+      index.buildIndex ();
+  }
+};
+
+RadiusIndex::RadiusIndex (const std::vector<float> &xyz) : tree_ (std::make_unique<Tree> (xyz)) {}
+
+RadiusIndex::~RadiusIndex () = default;
+
+void RadiusIndex::within (const Eigen::Vector3f &query, float radius, std::vector<int> &indices,
+                          std::vector<float> &sq_distances) const
+{
+  indices.clear ();
+  sq_distances.clear ();
+  if (tree_->data.rows == 0)
+    return;
+  float q[3] = {query.x (), query.y (), query.z ()};
+  std::vector<std::vector<int>> idx (1);
+  std::vector<std::vector<float>> dist (1);
+  flann::SearchParams params (flann::FLANN_CHECKS_UNLIMITED);
+  params.sorted = false;
+  tree_->index.radiusSearch (flann::Matrix<float> (q, 1, 3), idx, dist, radius * radius, params);
+  indices.swap (idx[0]);
+  sq_distances.swap (dist[0]);
+}
+
 }  // namespace bayesmesh

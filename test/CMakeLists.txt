@@ -12,6 +12,7 @@ bayesmesh_add_test(test_synthetic_shapes)
 bayesmesh_add_test(test_density_outlier_filter)
 bayesmesh_add_test(test_curvature_weight_estimation)
 bayesmesh_add_test(test_bayesian_shrink)
+bayesmesh_add_test(test_sphere_cover)
 
 # find_package(bayesmesh) from an install tree, as a downstream app does.
 add_test(NAME downstream_package

@@ -7,6 +7,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <functional>
+#include <memory>
 #include <vector>
 
 namespace bayesmesh {
@@ -32,6 +33,24 @@ UniquePoints mergeDuplicates (std::vector<Eigen::Vector3f> points);
   * \a threads threads (0 = OpenMP's default); visit itself runs on the calling thread, in order of u. */
 void forEachNearestNeighbours (const std::vector<float> &xyz, int k, int threads,
                                const std::function<void (std::size_t, const int *, const float *, int)> &visit);
+
+/** A kd-tree over a point array for repeated radius queries (the array must outlive it). */
+class RadiusIndex
+{
+public:
+  explicit RadiusIndex (const std::vector<float> &xyz);
+  ~RadiusIndex ();
+  RadiusIndex (const RadiusIndex &) = delete;
+  RadiusIndex &operator= (const RadiusIndex &) = delete;
+
+  /** The points within \a radius of \a query (unsorted), with their squared distances. */
+  void within (const Eigen::Vector3f &query, float radius, std::vector<int> &indices,
+               std::vector<float> &sq_distances) const;
+
+private:
+  struct Tree;
+  std::unique_ptr<Tree> tree_;
+};
 
 /** The number of threads an OpenMP region of ours uses for a user setting (0 = OpenMP's default). */
 int threadCount (int requested);

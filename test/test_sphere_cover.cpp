@@ -1,0 +1,131 @@
+// The adaptive sphere cover (first half of the mesher, paper section 5) on noise-free shapes with their true
+// normals, so that only the cover itself is under test.
+#include <bayesmesh/sphere_cover.h>
+
+#include <synthetic_shapes.h>
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+
+using namespace bayesmesh;
+using bayesmesh::test::Shape;
+
+namespace {
+
+struct Input
+{
+  std::vector<Eigen::Vector3f> points, normals;
+  std::vector<float> weights;
+};
+
+Input input (Shape shape, std::size_t n)
+{
+  Input in;
+  in.points = test::sampleTrueSurface (shape, n, 5);
+  for (const auto &p : in.points)
+    in.normals.push_back (test::closestSurfaceNormal (shape, p.cast<double> ()).cast<float> ());
+  in.weights.assign (in.points.size (), 1.0f);
+  return in;
+}
+
+std::vector<CoverSphere> cover (const Input &in, double tolerance)
+{
+  SphereCoverOptions o;
+  o.tolerance = tolerance;
+  return coverBySpheres (in.points, in.normals, in.weights, o);
+}
+
+double median (std::vector<double> v)
+{
+  std::nth_element (v.begin (), v.begin () + v.size () / 2, v.end ());
+  return v[v.size () / 2];
+}
+
+}  // namespace
+
+TEST (SphereCover, PlaneVerticesLieOnThePlaneAndCoverEveryPoint)
+{
+  const Input in = input (Shape::Plane, 20000);
+  const auto spheres = cover (in, 0.002);
+  ASSERT_FALSE (spheres.empty ());
+  EXPECT_LT (spheres.size (), in.points.size () / 10);
+  for (const auto &s : spheres)
+  {
+    EXPECT_LT (std::abs (s.vertex.z ()), 1e-5f);
+    EXPECT_LE ((s.vertex - in.points[s.centre]).norm (), s.radius);
+  }
+  for (const auto &p : in.points)
+  {
+    bool inside = false;
+    for (const auto &s : spheres)
+      inside = inside || (p - in.points[s.centre]).norm () <= s.radius;
+    ASSERT_TRUE (inside);
+  }
+}
+
+TEST (SphereCover, ToleranceControlsTheSize)
+{
+  const Input in = input (Shape::Torus, 40000);
+  std::size_t last = static_cast<std::size_t> (-1);
+  for (const double tolerance : {0.0002, 0.0005, 0.001, 0.002})
+  {
+    const std::size_t count = cover (in, tolerance).size ();
+    EXPECT_LT (count, last) << tolerance;
+    last = count;
+  }
+}
+
+TEST (SphereCover, CreaseVerticesLandOnTheCrease)
+{
+  // With exact normals the quadric of a sphere that straddles a box edge is minimised on the edge itself: the
+  // sharp feature comes back from the planes, whatever the sphere's size.
+  const Input in = input (Shape::Box, 60000);
+  const double diag = test::diagonal (Shape::Box);
+  const double tolerance = 0.001;
+  const auto spheres = cover (in, tolerance);
+  std::size_t straddling = 0;
+  for (const auto &s : spheres)
+  {
+    EXPECT_LE (test::distanceToSurface (Shape::Box, s.vertex.cast<double> ()), tolerance * diag);
+    const double centre_to_edge = test::distanceToSharpEdge (Shape::Box, in.points[s.centre].cast<double> ());
+    if (centre_to_edge < 0.5 * s.radius)
+    {
+      ++straddling;
+      EXPECT_LE (test::distanceToSharpEdge (Shape::Box, s.vertex.cast<double> ()), tolerance * diag);
+    }
+  }
+  EXPECT_GT (straddling, 4u);
+}
+
+TEST (SphereCover, LargeWhereFlatSmallWhereCurved)
+{
+  // The plane's spheres reach the radius cap (a tenth of the diagonal); the unit sphere's stop where its
+  // sagitta exceeds the tolerance, so they shrink as the square root of it.
+  const double tolerance = 0.0002;
+  auto medianRadius = [&] (Shape shape) {
+    const Input in = input (shape, 40000);
+    std::vector<double> r;
+    for (const auto &s : cover (in, tolerance))
+      r.push_back (s.radius / test::diagonal (shape));
+    return median (r);
+  };
+  const double flat = medianRadius (Shape::Plane), curved = medianRadius (Shape::Sphere);
+  EXPECT_GT (flat, 3.0 * curved);
+}
+
+TEST (SphereCover, DeterministicAndDegenerate)
+{
+  const Input in = input (Shape::Cylinder, 10000);
+  const auto a = cover (in, 0.002), b = cover (in, 0.002);
+  ASSERT_EQ (a.size (), b.size ());
+  for (std::size_t i = 0; i < a.size (); ++i)
+  {
+    EXPECT_EQ (a[i].centre, b[i].centre);
+    EXPECT_EQ (a[i].vertex, b[i].vertex);
+  }
+  EXPECT_TRUE (coverBySpheres ({}, {}, {}, {}).empty ());
+  EXPECT_TRUE (coverBySpheres ({Eigen::Vector3f::Zero (), Eigen::Vector3f::Ones ()}, {Eigen::Vector3f::UnitZ (),
+               Eigen::Vector3f::UnitZ ()}, {1.f, 1.f}, {}).empty ());
+}
