@@ -29,6 +29,8 @@ add_library(bayesmesh
   src/bayesian_shrink_core.cpp
   src/bayesian_shrink.cpp
   src/sphere_cover.cpp
+  src/sphere_cover_mesh.cpp
+  src/mesh_checks.cpp
 )
 add_library(bayesmesh::bayesmesh ALIAS bayesmesh)
 target_include_directories(bayesmesh PUBLIC

@@ -1,5 +1,6 @@
 // The adaptive sphere cover (first half of the mesher, paper section 5) on noise-free shapes with their true
 // normals, so that only the cover itself is under test.
+#include <bayesmesh/mesh_checks.h>
 #include <bayesmesh/sphere_cover.h>
 
 #include <synthetic_shapes.h>
@@ -128,4 +129,69 @@ TEST (SphereCover, DeterministicAndDegenerate)
   EXPECT_TRUE (coverBySpheres ({}, {}, {}, {}).empty ());
   EXPECT_TRUE (coverBySpheres ({Eigen::Vector3f::Zero (), Eigen::Vector3f::Ones ()}, {Eigen::Vector3f::UnitZ (),
                Eigen::Vector3f::UnitZ ()}, {1.f, 1.f}, {}).empty ());
+}
+
+// --- Connectivity (meshSphereCover) and the mesh checks. Work in progress: the box does not close yet (see
+// the issue note); what holds so far is asserted here.
+
+TEST (MeshChecks, SeeWhatTheyShouldSee)
+{
+  const std::vector<Eigen::Vector3f> v = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {0, 0, 1}, {1, 1, 1}};
+  const auto tetra = checkMesh (v, {{0, 2, 1}, {0, 1, 3}, {1, 2, 3}, {0, 3, 2}});
+  EXPECT_EQ (tetra.boundary_edges, 0u);
+  EXPECT_EQ (tetra.inconsistent_edges, 0u);
+  EXPECT_EQ (tetra.euler, 2);
+  EXPECT_EQ (tetra.isolated_vertices, 1u);
+  EXPECT_EQ (checkMesh (v, {{0, 1, 2}, {0, 1, 3}}).inconsistent_edges, 1u);
+  EXPECT_EQ (checkMesh (v, {{0, 1, 2}, {1, 0, 3}, {0, 1, 4}}).non_manifold_edges, 1u);
+  EXPECT_EQ (checkMesh (v, {{0, 1, 2}, {0, 3, 4}}).non_fan_vertices, 1u);
+  EXPECT_EQ (checkMesh (v, {{0, 1, 1}}).degenerate_triangles, 1u);
+}
+
+namespace {
+
+MeshReport meshOf (const Input &in, double tolerance, CoverMesh *out = nullptr)
+{
+  const auto spheres = cover (in, tolerance);
+  CoverMesh mesh = meshSphereCover (in.points, spheres, {});
+  const MeshReport r = checkMesh (mesh.vertices, mesh.triangles);
+  if (out)
+    *out = std::move (mesh);
+  return r;
+}
+
+void expectClosedManifold (const MeshReport &r, long euler)
+{
+  EXPECT_EQ (r.non_manifold_edges, 0u);
+  EXPECT_EQ (r.boundary_edges, 0u);
+  EXPECT_EQ (r.inconsistent_edges, 0u);
+  EXPECT_EQ (r.degenerate_triangles, 0u);
+  EXPECT_EQ (r.non_fan_vertices, 0u);
+  EXPECT_EQ (r.isolated_vertices, 0u);
+  EXPECT_EQ (r.components, 1u);
+  EXPECT_EQ (r.euler, euler);
+}
+
+}  // namespace
+
+TEST (SphereCoverMesh, ClosedShapesGiveClosedManifolds)
+{
+  CoverMesh sphere;
+  expectClosedManifold (meshOf (input (Shape::Sphere, 100000), 0.002, &sphere), 2);
+  expectClosedManifold (meshOf (input (Shape::Sphere, 100000), 0.0005), 2);
+  expectClosedManifold (meshOf (input (Shape::Torus, 100000), 0.002), 0);
+  expectClosedManifold (meshOf (input (Shape::Cylinder, 100000), 0.002), 2);
+  // Outward: the normals of a sphere point away from its centre.
+  for (std::size_t i = 0; i < sphere.vertices.size (); ++i)
+    ASSERT_GT (sphere.normals[i].dot (sphere.vertices[i]), 0.0f);
+}
+
+TEST (SphereCoverMesh, FlatPatchStaysOpenWithOneBorder)
+{
+  const MeshReport r = meshOf (input (Shape::Plane, 50000), 0.002);
+  EXPECT_EQ (r.non_manifold_edges, 0u);
+  EXPECT_EQ (r.inconsistent_edges, 0u);
+  EXPECT_GT (r.boundary_edges, 0u);
+  EXPECT_EQ (r.components, 1u);
+  EXPECT_EQ (r.euler, 1);  // a disc: one boundary loop, no holes
 }

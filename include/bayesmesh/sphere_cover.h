@@ -37,3 +37,32 @@ std::vector<CoverSphere> coverBySpheres (const std::vector<Eigen::Vector3f> &poi
                                          const std::vector<float> &weights, const SphereCoverOptions &options);
 
 }  // namespace bayesmesh
+
+#include <array>
+
+namespace bayesmesh {
+
+struct CoverMeshOptions
+{
+  int max_hole_edges = 40;  // boundary loops of at most this many edges are filled
+};
+
+struct CoverMesh
+{
+  std::vector<Eigen::Vector3f> vertices;     // the auxiliary vertices that are used
+  std::vector<Eigen::Vector3f> normals;      // per vertex, oriented with the triangles
+  std::vector<std::array<int, 3>> triangles; // consistently oriented; outward on closed components
+  std::size_t holes_filled = 0;
+  std::size_t holes_left = 0;                // boundary loops longer than max_hole_edges
+};
+
+/** Connects the cover's vertices into a manifold mesh (paper section 5). Each point belongs to the sphere
+  * whose power distance |p - c|^2 - r^2 is least (a power diagram of the spheres, restricted to the sampled
+  * surface); two spheres are neighbours when neighbouring points belong to them, and the triangles are the
+  * 3-cycles of that graph. Edges with more than two triangles and vertices whose triangles are not one fan keep
+  * only the triangles that pass the normal test D = |n . N| >= 0.8 of (16)-(17) and are fairest by (18); holes
+  * up to max_hole_edges are filled; triangles are oriented consistently; unused vertices are dropped. */
+CoverMesh meshSphereCover (const std::vector<Eigen::Vector3f> &points, const std::vector<CoverSphere> &spheres,
+                           const CoverMeshOptions &options);
+
+}  // namespace bayesmesh

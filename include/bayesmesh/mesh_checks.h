@@ -1,0 +1,27 @@
+#pragma once
+// Checks of a triangle mesh's validity: what the mesher promises and the comparison measures.
+
+#include <Eigen/Core>
+
+#include <array>
+#include <cstddef>
+#include <vector>
+
+namespace bayesmesh {
+
+struct MeshReport
+{
+  std::size_t vertices = 0, triangles = 0, edges = 0;
+  std::size_t non_manifold_edges = 0;    // more than two triangles
+  std::size_t boundary_edges = 0;        // exactly one triangle
+  std::size_t inconsistent_edges = 0;    // two triangles running the edge the same way (orientation flips)
+  std::size_t degenerate_triangles = 0;  // repeated vertex or zero area
+  std::size_t non_fan_vertices = 0;      // triangles around a vertex that are not one fan
+  std::size_t isolated_vertices = 0;     // in no triangle
+  std::size_t components = 0;            // connected through edges
+  long euler = 0;                        // V - E + F over the used vertices
+};
+
+MeshReport checkMesh (const std::vector<Eigen::Vector3f> &vertices, const std::vector<std::array<int, 3>> &triangles);
+
+}  // namespace bayesmesh

@@ -1,0 +1,530 @@
+#include <bayesmesh/neighbours.h>
+#include <bayesmesh/sphere_cover.h>
+
+#include <Eigen/Geometry>
+
+#include <algorithm>
+#include <cstdint>
+#include <limits>
+#include <queue>
+#include <unordered_map>
+
+namespace bayesmesh {
+
+namespace {
+
+using Triangle = std::array<int, 3>;
+
+constexpr std::size_t kMinComponentTriangles = 8;
+
+std::uint64_t edgeKey (int a, int b)
+{
+  if (a > b)
+    std::swap (a, b);
+  return (static_cast<std::uint64_t> (a) << 32) | static_cast<std::uint32_t> (b);
+}
+
+// (18): ratio of the longest to the shortest edge.
+float fairness (const Triangle &t, const std::vector<Eigen::Vector3f> &v)
+{
+  const float a = (v[t[0]] - v[t[1]]).norm (), b = (v[t[1]] - v[t[2]]).norm (), c = (v[t[2]] - v[t[0]]).norm ();
+  const float shortest = std::min ({a, b, c});
+  return shortest > 0.0f ? std::max ({a, b, c}) / shortest : std::numeric_limits<float>::infinity ();
+}
+
+Eigen::Vector3f areaNormal (const Triangle &t, const std::vector<Eigen::Vector3f> &v)
+{
+  return (v[t[1]] - v[t[0]]).cross (v[t[2]] - v[t[0]]);  // twice the area, along the normal
+}
+
+class TriangleSet
+{
+public:
+  TriangleSet (std::vector<Triangle> triangles, std::size_t vertices)
+    : tris_ (std::move (triangles)), alive_ (tris_.size (), 1), by_vertex_ (vertices)
+  {
+    for (std::size_t t = 0; t < tris_.size (); ++t)
+      index (t);
+  }
+
+  std::size_t add (const Triangle &t)
+  {
+    tris_.push_back (t);
+    alive_.push_back (1);
+    index (tris_.size () - 1);
+    return tris_.size () - 1;
+  }
+  void kill (std::size_t t) { alive_[t] = 0; }
+  bool alive (std::size_t t) const { return alive_[t] != 0; }
+  const Triangle &operator[] (std::size_t t) const { return tris_[t]; }
+  Triangle &operator[] (std::size_t t) { return tris_[t]; }
+  std::size_t size () const { return tris_.size (); }
+
+  std::vector<std::size_t> onEdge (int a, int b) const
+  {
+    std::vector<std::size_t> out;
+    const auto it = by_edge_.find (edgeKey (a, b));
+    if (it != by_edge_.end ())
+      for (const auto t : it->second)
+        if (alive_[t])
+          out.push_back (t);
+    return out;
+  }
+  std::vector<std::size_t> atVertex (int v) const
+  {
+    std::vector<std::size_t> out;
+    for (const auto t : by_vertex_[v])
+      if (alive_[t])
+        out.push_back (t);
+    return out;
+  }
+  const std::unordered_map<std::uint64_t, std::vector<std::size_t>> &edges () const { return by_edge_; }
+
+private:
+  void index (std::size_t t)
+  {
+    const Triangle &tri = tris_[t];
+    for (int e = 0; e < 3; ++e)
+    {
+      by_edge_[edgeKey (tri[e], tri[(e + 1) % 3])].push_back (t);
+      by_vertex_[tri[e]].push_back (t);
+    }
+  }
+
+  std::vector<Triangle> tris_;
+  std::vector<char> alive_;
+  std::vector<std::vector<std::size_t>> by_vertex_;
+  std::unordered_map<std::uint64_t, std::vector<std::size_t>> by_edge_;
+};
+
+}  // namespace
+
+CoverMesh meshSphereCover (const std::vector<Eigen::Vector3f> &points, const std::vector<CoverSphere> &spheres,
+                           const CoverMeshOptions &o)
+{
+  CoverMesh mesh;
+  const int m = static_cast<int> (spheres.size ());
+  if (m < 3 || points.empty ())
+    return mesh;
+  std::vector<Eigen::Vector3f> vertex (m), vertex_normal (m);
+  std::vector<float> centres;
+  float r_max = 0.0f;
+  for (int s = 0; s < m; ++s)
+  {
+    vertex[s] = spheres[s].vertex;
+    vertex_normal[s] = spheres[s].normal;
+    const Eigen::Vector3f &c = points[spheres[s].centre];
+    centres.insert (centres.end (), {c.x (), c.y (), c.z ()});
+    r_max = std::max (r_max, spheres[s].radius);
+  }
+
+  // Each point belongs to the sphere of least power distance: a power diagram of the spheres on the surface.
+  std::vector<int> label (points.size (), -1);
+  {
+    const RadiusIndex index (centres);
+    std::vector<int> near;
+    std::vector<float> d2;
+    for (std::size_t i = 0; i < points.size (); ++i)
+    {
+      index.within (points[i], r_max, near, d2);
+      float best = std::numeric_limits<float>::infinity ();
+      for (std::size_t j = 0; j < near.size (); ++j)
+      {
+        const float r = spheres[near[j]].radius;
+        const float power = d2[j] - r * r;
+        if (power < best)
+        {
+          best = power;
+          label[i] = near[j];
+        }
+      }
+    }
+  }
+
+  // Spheres are neighbours when neighbouring points belong to them; the triangles are the graph's 3-cycles.
+  std::vector<std::vector<int>> adjacent (m);
+  {
+    std::vector<float> xyz;
+    xyz.reserve (3 * points.size ());
+    for (const auto &p : points)
+      xyz.insert (xyz.end (), {p.x (), p.y (), p.z ()});
+    forEachNearestNeighbours (xyz, 6, 0, [&] (std::size_t u, const int *nb, const float *, int count) {
+      for (int j = 0; j < count; ++j)
+      {
+        const int a = label[u], b = label[nb[j]];
+        if (a >= 0 && b >= 0 && a != b)
+        {
+          adjacent[a].push_back (b);
+          adjacent[b].push_back (a);
+        }
+      }
+    });
+    for (auto &list : adjacent)
+    {
+      std::sort (list.begin (), list.end ());
+      list.erase (std::unique (list.begin (), list.end ()), list.end ());
+    }
+  }
+  // Where four cells meet at a point both diagonals of their quad are neighbours (a K4 in the graph), and the
+  // four 3-cycles fold over each other. Drop each K4's longest edge, which is a diagonal, until none is left.
+  auto connected = [&] (int a, int b) { return std::binary_search (adjacent[a].begin (), adjacent[a].end (), b); };
+  auto disconnect = [&] (int a, int b) {
+    adjacent[a].erase (std::lower_bound (adjacent[a].begin (), adjacent[a].end (), b));
+    adjacent[b].erase (std::lower_bound (adjacent[b].begin (), adjacent[b].end (), a));
+  };
+  for (bool changed = true; changed;)
+  {
+    changed = false;
+    for (int a = 0; a < m; ++a)
+      for (std::size_t ib = 0; ib < adjacent[a].size (); ++ib)
+      {
+        const int b = adjacent[a][ib];
+        if (b < a)
+          continue;
+        std::vector<int> common;
+        std::set_intersection (adjacent[a].begin (), adjacent[a].end (), adjacent[b].begin (), adjacent[b].end (),
+                               std::back_inserter (common));
+        for (std::size_t i = 0; i < common.size () && !changed; ++i)
+          for (std::size_t j = i + 1; j < common.size () && !changed; ++j)
+          {
+            const int c = common[i], d = common[j];
+            if (!connected (c, d))
+              continue;
+            const int q[4] = {a, b, c, d};
+            int ea = a, eb = b;
+            float longest = -1.0f;
+            for (int x = 0; x < 4; ++x)
+              for (int y = x + 1; y < 4; ++y)
+              {
+                const float len = (vertex[q[x]] - vertex[q[y]]).squaredNorm ();
+                if (len > longest)
+                {
+                  longest = len;
+                  ea = q[x];
+                  eb = q[y];
+                }
+              }
+            disconnect (ea, eb);
+            changed = true;
+          }
+        if (changed)
+          break;
+      }
+  }
+
+  std::vector<Triangle> candidates;
+  for (int a = 0; a < m; ++a)
+    for (const int b : adjacent[a])
+      if (b > a)
+        for (const int c : adjacent[b])
+          if (c > b && std::binary_search (adjacent[a].begin (), adjacent[a].end (), c))
+            candidates.push_back ({a, b, c});
+  TriangleSet tris (std::move (candidates), m);
+  // Vertices on one crease line can form 3-cycles of no area: never a face.
+  float diagonal2 = 0.0f;
+  {
+    Eigen::Vector3f lo = vertex[0], hi = vertex[0];
+    for (const auto &p : vertex)
+    {
+      lo = lo.cwiseMin (p);
+      hi = hi.cwiseMax (p);
+    }
+    diagonal2 = (hi - lo).squaredNorm ();
+  }
+  auto degenerate = [&] (const Triangle &t) { return areaNormal (t, vertex).norm () <= 1e-10f * diagonal2; };
+  for (std::size_t t = 0; t < tris.size (); ++t)
+    if (degenerate (tris[t]))
+      tris.kill (t);
+
+  // (16)-(17): D of a triangle = the worst |n(i) . N| over its vertices; (18) its fairness.
+  auto normalDeviation = [&] (std::size_t t) {
+    const Eigen::Vector3f n = areaNormal (tris[t], vertex).normalized ();
+    float d = 1.0f;
+    for (const int v : tris[t])
+      d = std::min (d, std::abs (n.dot (vertex_normal[v])));
+    return d;
+  };
+  auto worse = [&] (std::size_t s, std::size_t t) {  // rejected rings first, then the less fair
+    const bool rs = normalDeviation (s) < 0.8f, rt = normalDeviation (t) < 0.8f;
+    if (rs != rt)
+      return rs;
+    return fairness (tris[s], vertex) > fairness (tris[t], vertex);
+  };
+
+  for (int pass = 0; pass < 3; ++pass)
+  {
+    // Edges with more than two triangles keep the two best.
+    for (const auto &entry : tris.edges ())
+    {
+      std::vector<std::size_t> on;
+      for (const auto t : entry.second)
+        if (tris.alive (t))
+          on.push_back (t);
+      if (on.size () <= 2)
+        continue;
+      std::sort (on.begin (), on.end (), [&] (std::size_t s, std::size_t t) { return worse (t, s); });
+      for (std::size_t j = 2; j < on.size (); ++j)
+        tris.kill (on[j]);
+    }
+    // A vertex keeps one fan: of the groups of its triangles connected through edges at the vertex, the
+    // largest (ties: the fairest).
+    for (int v = 0; v < m; ++v)
+    {
+      const std::vector<std::size_t> around = tris.atVertex (v);
+      if (around.size () < 2)
+        continue;
+      std::vector<int> group (around.size (), -1);
+      int groups = 0;
+      for (std::size_t s = 0; s < around.size (); ++s)
+      {
+        if (group[s] >= 0)
+          continue;
+        std::vector<std::size_t> stack{s};
+        group[s] = groups;
+        while (!stack.empty ())
+        {
+          const std::size_t cur = stack.back ();
+          stack.pop_back ();
+          for (std::size_t t = 0; t < around.size (); ++t)
+          {
+            if (group[t] >= 0)
+              continue;
+            int shared = 0;
+            for (const int a : tris[around[cur]])
+              for (const int b : tris[around[t]])
+                shared += a == b && a != v;
+            if (shared > 0)
+            {
+              group[t] = groups;
+              stack.push_back (t);
+            }
+          }
+        }
+        ++groups;
+      }
+      if (groups < 2)
+        continue;
+      std::vector<int> size (groups, 0);
+      for (const int g : group)
+        ++size[g];
+      const int keep = static_cast<int> (std::max_element (size.begin (), size.end ()) - size.begin ());
+      for (std::size_t s = 0; s < around.size (); ++s)
+        if (group[s] != keep)
+          tris.kill (around[s]);
+    }
+  }
+
+  // Consistent orientation: across every edge, the two triangles run it in opposite directions.
+  std::vector<int> component (tris.size (), -1);
+  int components = 0;
+  for (std::size_t seed = 0; seed < tris.size (); ++seed)
+  {
+    if (!tris.alive (seed) || component[seed] >= 0)
+      continue;
+    std::queue<std::size_t> queue;
+    queue.push (seed);
+    component[seed] = components;
+    while (!queue.empty ())
+    {
+      const std::size_t t = queue.front ();
+      queue.pop ();
+      for (int e = 0; e < 3; ++e)
+      {
+        const int a = tris[t][e], b = tris[t][(e + 1) % 3];
+        for (const auto u : tris.onEdge (a, b))
+        {
+          if (u == t || component[u] >= 0)
+            continue;
+          // u must run b -> a; if it runs a -> b, flip it.
+          Triangle &tu = tris[u];
+          for (int f = 0; f < 3; ++f)
+            if (tu[f] == a && tu[(f + 1) % 3] == b)
+            {
+              std::swap (tu[1], tu[2]);
+              break;
+            }
+          component[u] = components;
+          queue.push (u);
+        }
+      }
+    }
+    ++components;
+  }
+
+  // An edge whose two triangles run it the same way after orienting marks a fold: the worse of the two goes.
+  for (const auto &entry : tris.edges ())
+  {
+    std::vector<std::size_t> on;
+    for (const auto t : entry.second)
+      if (tris.alive (t))
+        on.push_back (t);
+    if (on.size () != 2)
+      continue;
+    const int a = static_cast<int> (entry.first >> 32), b = static_cast<int> (entry.first & 0xffffffffu);
+    int forward = 0;
+    for (const auto t : on)
+      for (int e = 0; e < 3; ++e)
+        forward += tris[t][e] == a && tris[t][(e + 1) % 3] == b;
+    if (forward != 1)
+      tris.kill (worse (on[0], on[1]) ? on[0] : on[1]);
+  }
+
+  // Holes: boundary loops, walked against the triangles' direction, filled by ear clipping (fairest ear first).
+  std::unordered_map<int, int> hole_next;  // hole half-edge b -> a for each boundary half-edge a -> b
+  std::unordered_map<int, int> starts;
+  for (std::size_t t = 0; t < tris.size (); ++t)
+  {
+    if (!tris.alive (t))
+      continue;
+    for (int e = 0; e < 3; ++e)
+    {
+      const int a = tris[t][e], b = tris[t][(e + 1) % 3];
+      if (tris.onEdge (a, b).size () == 1)
+      {
+        hole_next[b] = a;
+        ++starts[b];
+      }
+    }
+  }
+  std::unordered_map<int, char> walked;
+  for (const auto &entry : hole_next)
+  {
+    if (walked.count (entry.first))
+      continue;
+    std::vector<int> loop;
+    int v = entry.first;
+    bool simple = true;
+    while (!walked.count (v))
+    {
+      walked[v] = 1;
+      loop.push_back (v);
+      simple = simple && starts[v] == 1;
+      const auto it = hole_next.find (v);
+      if (it == hole_next.end ())
+      {
+        simple = false;
+        break;
+      }
+      v = it->second;
+    }
+    simple = simple && v == loop.front () && loop.size () >= 3;
+    if (!simple || static_cast<int> (loop.size ()) > o.max_hole_edges)
+    {
+      ++mesh.holes_left;
+      continue;
+    }
+    // A hole or the border of an open surface? Walked this way, a hole's loop turns with the surface's normal
+    // (its filling faces the way its neighbours do); the outer border of an open patch turns against it, and
+    // filling it would fold a second sheet over the patch.
+    Eigen::Vector3f turn = Eigen::Vector3f::Zero (), facing = Eigen::Vector3f::Zero ();
+    for (std::size_t i = 0; i < loop.size (); ++i)
+    {
+      const int a = loop[i], b = loop[(i + 1) % loop.size ()];
+      turn += vertex[a].cross (vertex[b]);
+      for (const auto t : tris.onEdge (a, b))
+        facing += areaNormal (tris[t], vertex);
+    }
+    if (turn.dot (facing) <= 0.0f)
+    {
+      ++mesh.holes_left;
+      continue;
+    }
+    while (loop.size () > 3)
+    {
+      std::size_t best = loop.size ();
+      float best_fair = std::numeric_limits<float>::infinity ();
+      for (std::size_t i = 0; i < loop.size (); ++i)
+      {
+        const int prev = loop[(i + loop.size () - 1) % loop.size ()], next = loop[(i + 1) % loop.size ()];
+        if (!tris.onEdge (prev, next).empty () || degenerate ({prev, loop[i], next}))
+          continue;  // an existing diagonal would become non-manifold; a flat ear is no face
+        const float f = fairness ({prev, loop[i], next}, vertex);
+        if (f < best_fair)
+        {
+          best_fair = f;
+          best = i;
+        }
+      }
+      if (best == loop.size ())
+        break;
+      const int prev = loop[(best + loop.size () - 1) % loop.size ()], next = loop[(best + 1) % loop.size ()];
+      tris.add ({prev, loop[best], next});
+      loop.erase (loop.begin () + static_cast<std::ptrdiff_t> (best));
+    }
+    if (loop.size () == 3)
+    {
+      tris.add ({loop[0], loop[1], loop[2]});
+      ++mesh.holes_filled;
+    }
+    else
+      ++mesh.holes_left;
+  }
+
+  // Closed components face outward (positive volume).
+  component.resize (tris.size (), -1);
+  {
+    // New hole triangles join the component of a neighbour.
+    for (std::size_t t = 0; t < tris.size (); ++t)
+      if (tris.alive (t) && component[t] < 0)
+        for (int e = 0; e < 3 && component[t] < 0; ++e)
+          for (const auto u : tris.onEdge (tris[t][e], tris[t][(e + 1) % 3]))
+            if (component[u] >= 0)
+              component[t] = component[u];
+    std::vector<double> volume (components, 0.0);
+    std::vector<char> closed (components, 1);
+    for (std::size_t t = 0; t < tris.size (); ++t)
+    {
+      if (!tris.alive (t) || component[t] < 0)
+        continue;
+      const Triangle &tri = tris[t];
+      volume[component[t]] += vertex[tri[0]].cast<double> ().dot (
+          vertex[tri[1]].cast<double> ().cross (vertex[tri[2]].cast<double> ()));
+      for (int e = 0; e < 3; ++e)
+        if (tris.onEdge (tri[e], tri[(e + 1) % 3]).size () != 2)
+          closed[component[t]] = 0;
+    }
+    for (std::size_t t = 0; t < tris.size (); ++t)
+      if (tris.alive (t) && component[t] >= 0 && closed[component[t]] && volume[component[t]] < 0.0)
+        std::swap (tris[t][1], tris[t][2]);
+  }
+
+  // Slivers cut off at an open border (a few triangles hanging off a corner) are no part of the surface.
+  {
+    std::vector<std::size_t> size (components, 0);
+    for (std::size_t t = 0; t < tris.size (); ++t)
+      if (tris.alive (t) && component[t] >= 0)
+        ++size[component[t]];
+    for (std::size_t t = 0; t < tris.size (); ++t)
+      if (tris.alive (t) && (component[t] < 0 || size[component[t]] < kMinComponentTriangles))
+        tris.kill (t);
+  }
+
+  // Keep the used vertices only; vertex normals from the oriented triangles.
+  std::vector<int> new_index (m, -1);
+  for (std::size_t t = 0; t < tris.size (); ++t)
+  {
+    if (!tris.alive (t))
+      continue;
+    Triangle out;
+    for (int e = 0; e < 3; ++e)
+    {
+      const int v = tris[t][e];
+      if (new_index[v] < 0)
+      {
+        new_index[v] = static_cast<int> (mesh.vertices.size ());
+        mesh.vertices.push_back (vertex[v]);
+        mesh.normals.push_back (Eigen::Vector3f::Zero ());
+      }
+      out[e] = new_index[v];
+    }
+    const Eigen::Vector3f n = areaNormal (tris[t], vertex);
+    for (const int v : out)
+      mesh.normals[v] += n;
+    mesh.triangles.push_back (out);
+  }
+  for (auto &n : mesh.normals)
+    n.normalize ();
+  return mesh;
+}
+
+}  // namespace bayesmesh
