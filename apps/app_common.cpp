@@ -1,6 +1,10 @@
 #include "app_common.h"
 
+#include <bayesmesh/curvature_weight_estimation.h>
 #include <bayesmesh/density_outlier_filter.h>
+#include <bayesmesh/point_io.h>
+
+#include <pcl/io/pcd_io.h>
 
 #include <pcl/common/io.h>
 #include <pcl/console/print.h>
@@ -143,6 +147,60 @@ FilteredCloud filterOutliers (const pcl::PointCloud<pcl::PointXYZ>::ConstPtr &cl
   out.removed = cloud->size () - kept.size ();
   out.seconds = watch.seconds ();
   return out;
+}
+
+pcl::PointCloud<PointWeighted>::Ptr loadWeightedCloud (const std::string &path, int threads)
+{
+  const auto xyz = loadPoints (path);  // validates the file: PCL's own reader crashes on some garbage
+  auto cloud = std::make_shared<pcl::PointCloud<PointWeighted>> ();
+  pcl::PCLPointCloud2 blob;
+  const bool pcd = path.size () > 4 && path.compare (path.size () - 4, 4, ".pcd") == 0;
+  if (pcd && pcl::io::loadPCDFile (path, blob) == 0 && pcl::getFieldIndex (blob, "normal_x") >= 0)
+  {
+    pcl::PointCloud<PointWeighted> read;
+    pcl::fromPCLPointCloud2 (blob, read);
+    const bool has_weight = pcl::getFieldIndex (blob, "weight") >= 0;
+    for (const auto &p : read)
+      if (p.getVector3fMap ().allFinite () && p.getNormalVector3fMap ().allFinite ())
+      {
+        PointWeighted q = p;
+        if (!has_weight)
+          q.weight = 1.0f;
+        cloud->push_back (q);
+      }
+    return cloud;
+  }
+  CurvatureWeightEstimation<pcl::PointXYZ> weights;
+  weights.setInputCloud (xyz);
+  weights.setNumberOfThreads (threads);
+  weights.compute (*cloud);
+  if (cloud->empty ())
+    throw std::runtime_error ("cannot estimate normals for '" + path + "' (too few distinct points)");
+  return cloud;
+}
+
+MeshReport writeMesh (const std::string &path, const pcl::PointCloud<PointWeighted> &vertices,
+                      const std::vector<pcl::Vertices> &polygons)
+{
+  std::vector<Eigen::Vector3f> v, n;
+  for (const auto &p : vertices)
+  {
+    v.push_back (p.getVector3fMap ());
+    n.push_back (p.getNormalVector3fMap ());
+  }
+  std::vector<std::array<int, 3>> t;
+  for (const auto &poly : polygons)
+    t.push_back ({static_cast<int> (poly.vertices[0]), static_cast<int> (poly.vertices[1]),
+                  static_cast<int> (poly.vertices[2])});
+  const MeshReport report = checkMesh (v, t);
+  if (!t.empty ())
+    saveMesh (path, v, n, t);
+  return report;
+}
+
+void progress (const std::string &stage, const std::string &message, const Stopwatch &since)
+{
+  std::fprintf (stderr, "[%s] %s (%.1f s)\n", stage.c_str (), message.c_str (), since.seconds ());
 }
 
 std::string formatBytes (double bytes)

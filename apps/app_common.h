@@ -2,6 +2,11 @@
 // Plumbing shared by the bayesmesh apps: PCL-tool style usage and argument parsing, timing, memory,
 // and one place that turns every failure into a one-line error and exit code 1.
 
+#include <bayesmesh/mesh_checks.h>
+#include <bayesmesh/point_types.h>
+
+#include <pcl/Vertices.h>
+
 #include <pcl/point_cloud.h>
 #include <pcl/point_types.h>
 
@@ -74,6 +79,17 @@ struct FilteredCloud
   double seconds = 0.0;
 };
 FilteredCloud filterOutliers (const pcl::PointCloud<pcl::PointXYZ>::ConstPtr &cloud, int threads);
+
+/** A cloud with normals and weights for the mesher: a PCD with normal fields (bayesmesh_shrink's output) as it
+  * is, anything else through CurvatureWeightEstimation. */
+pcl::PointCloud<PointWeighted>::Ptr loadWeightedCloud (const std::string &path, int threads);
+
+/** Checks the mesh (mesh_checks.h) and, if it has triangles, writes it (saveMesh); returns the check. */
+MeshReport writeMesh (const std::string &path, const pcl::PointCloud<PointWeighted> &vertices,
+                      const std::vector<pcl::Vertices> &polygons);
+
+/** Prints "[stage] message" progress lines on stderr, with the elapsed time. */
+void progress (const std::string &stage, const std::string &message, const Stopwatch &since);
 
 /** "12.3 MB" */
 std::string formatBytes (double bytes);

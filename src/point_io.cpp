@@ -995,4 +995,114 @@ void savePoints(const std::string& path, const pcl::PCLPointCloud2& cloud)
   }
 }
 
+namespace {
+
+// Plain stdio writers: each checks every write, so a full disk is an error and not a short file.
+class Output {
+ public:
+  explicit Output(const std::string& file) : f_(std::fopen(file.c_str(), "wb"))
+  {
+    if (!f_) fail(std::string("cannot open the temporary file: ") + std::strerror(errno));
+  }
+  ~Output()
+  {
+    if (f_) std::fclose(f_);
+  }
+  void text(const std::string& s) { bytes(s.data(), s.size()); }
+  void bytes(const void* data, std::size_t size)
+  {
+    if (size && std::fwrite(data, 1, size, f_) != size) fail("write failed (disk full?)");
+  }
+  template <typename T> void value(T v) { bytes(&v, sizeof v); }
+  void close()
+  {
+    const bool ok = std::fflush(f_) == 0 && std::fclose(f_) == 0;
+    f_ = nullptr;
+    if (!ok) fail("write failed (disk full?)");
+  }
+
+ private:
+  std::FILE* f_;
+};
+
+std::string number(float v)
+{
+  char buffer[32];
+  std::snprintf(buffer, sizeof buffer, "%.9g", static_cast<double>(v));
+  return buffer;
+}
+
+}  // namespace
+
+void saveMesh(const std::string& path, const std::vector<Eigen::Vector3f>& vertices,
+              const std::vector<Eigen::Vector3f>& normals, const std::vector<std::array<int, 3>>& triangles)
+{
+  try {
+    checkTarget(path, {".ply", ".obj", ".stl", ".vtk"});
+    if (triangles.empty()) fail("the mesh has no triangle");
+    if (normals.size() != vertices.size()) fail("one normal per vertex expected");
+    for (const auto& t : triangles)
+      for (const int v : t)
+        if (v < 0 || static_cast<std::size_t>(v) >= vertices.size()) fail("a triangle names a vertex that is not there");
+    const std::string ext = lower(extensionOf(path));
+    TempFile tmp(path);
+    Output out(tmp.path());
+    if (ext == ".ply") {
+      out.text("ply\nformat binary_little_endian 1.0\ncomment written by bayesmesh\nelement vertex " +
+               std::to_string(vertices.size()) +
+               "\nproperty float x\nproperty float y\nproperty float z\nproperty float nx\nproperty float ny\n"
+               "property float nz\nelement face " + std::to_string(triangles.size()) +
+               "\nproperty list uchar int vertex_indices\nend_header\n");
+      if (!hostIsLittleEndian()) fail("big-endian hosts are not supported");
+      for (std::size_t v = 0; v < vertices.size(); ++v) {
+        out.bytes(vertices[v].data(), 3 * sizeof(float));
+        out.bytes(normals[v].data(), 3 * sizeof(float));
+      }
+      for (const auto& t : triangles) {
+        out.value<std::uint8_t>(3);
+        out.bytes(t.data(), 3 * sizeof(int));
+      }
+    } else if (ext == ".obj") {
+      out.text("# written by bayesmesh\n");
+      for (std::size_t v = 0; v < vertices.size(); ++v)
+        out.text("v " + number(vertices[v].x()) + " " + number(vertices[v].y()) + " " + number(vertices[v].z()) + "\nvn " +
+                 number(normals[v].x()) + " " + number(normals[v].y()) + " " + number(normals[v].z()) + "\n");
+      for (const auto& t : triangles) {
+        std::string line = "f";
+        for (const int v : t) line += " " + std::to_string(v + 1) + "//" + std::to_string(v + 1);
+        out.text(line + "\n");
+      }
+    } else if (ext == ".stl") {
+      if (!hostIsLittleEndian()) fail("big-endian hosts are not supported");
+      char header[80] = "binary STL written by bayesmesh";
+      out.bytes(header, sizeof header);
+      out.value<std::uint32_t>(static_cast<std::uint32_t>(triangles.size()));
+      for (const auto& t : triangles) {
+        const Eigen::Vector3f n = (vertices[t[1]] - vertices[t[0]]).cross(vertices[t[2]] - vertices[t[0]]).normalized();
+        out.bytes(n.data(), 3 * sizeof(float));
+        for (const int v : t) out.bytes(vertices[v].data(), 3 * sizeof(float));
+        out.value<std::uint16_t>(0);
+      }
+    } else {  // .vtk, legacy ASCII polydata
+      out.text("# vtk DataFile Version 3.0\nwritten by bayesmesh\nASCII\nDATASET POLYDATA\nPOINTS " +
+               std::to_string(vertices.size()) + " float\n");
+      for (const auto& v : vertices) out.text(number(v.x()) + " " + number(v.y()) + " " + number(v.z()) + "\n");
+      out.text("POLYGONS " + std::to_string(triangles.size()) + " " + std::to_string(4 * triangles.size()) + "\n");
+      for (const auto& t : triangles)
+        out.text("3 " + std::to_string(t[0]) + " " + std::to_string(t[1]) + " " + std::to_string(t[2]) + "\n");
+      out.text("POINT_DATA " + std::to_string(vertices.size()) + "\nNORMALS normals float\n");
+      for (const auto& n : normals) out.text(number(n.x()) + " " + number(n.y()) + " " + number(n.z()) + "\n");
+    }
+    out.close();
+    std::error_code ec;
+    fs::rename(tmp.path(), path, ec);
+    if (ec) fail("cannot rename the temporary file: " + ec.message());
+    tmp.release();
+  } catch (const Failure& f) {
+    throw IoError("cannot write '" + path + "': " + f.what());
+  } catch (const std::exception& e) {
+    throw IoError("cannot write '" + path + "': " + firstLine(e.what()));
+  }
+}
+
 }  // namespace bayesmesh

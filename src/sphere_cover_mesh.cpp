@@ -16,6 +16,8 @@ namespace {
 using Triangle = std::array<int, 3>;
 
 constexpr std::size_t kMinComponentTriangles = 8;
+// A loop this short on a closed surface is a hole whatever its turn, which bent over a crease is unreliable.
+constexpr std::size_t kAlwaysHoleEdges = 8;
 
 std::uint64_t edgeKey (int a, int b)
 {
@@ -118,7 +120,9 @@ CoverMesh meshSphereCover (const std::vector<Eigen::Vector3f> &points, const std
     r_max = std::max (r_max, spheres[s].radius);
   }
 
-  // Each point belongs to the sphere of least power distance: a power diagram of the spheres on the surface.
+  // Each point belongs to the sphere whose centre is nearest: the Voronoi diagram of the centres, restricted to
+  // the sampled surface. (A power diagram, |p - c|^2 - r^2, let the large spheres of flat faces swallow the
+  // cells of the small ones along the edges: measured on a noisy box, 111 boundary edges left against 324.)
   std::vector<int> label (points.size (), -1);
   {
     const RadiusIndex index (centres);
@@ -130,11 +134,9 @@ CoverMesh meshSphereCover (const std::vector<Eigen::Vector3f> &points, const std
       float best = std::numeric_limits<float>::infinity ();
       for (std::size_t j = 0; j < near.size (); ++j)
       {
-        const float r = spheres[near[j]].radius;
-        const float power = d2[j] - r * r;
-        if (power < best)
+        if (d2[j] < best)
         {
-          best = power;
+          best = d2[j];
           label[i] = near[j];
         }
       }
@@ -315,8 +317,11 @@ CoverMesh meshSphereCover (const std::vector<Eigen::Vector3f> &points, const std
   }
 
   // Consistent orientation: across every edge, the two triangles run it in opposite directions.
-  std::vector<int> component (tris.size (), -1);
+  std::vector<int> component;
   int components = 0;
+  auto orient = [&] {
+  component.assign (tris.size (), -1);
+  components = 0;
   for (std::size_t seed = 0; seed < tris.size (); ++seed)
   {
     if (!tris.alive (seed) || component[seed] >= 0)
@@ -350,6 +355,8 @@ CoverMesh meshSphereCover (const std::vector<Eigen::Vector3f> &points, const std
     }
     ++components;
   }
+  };
+  orient ();
 
   // An edge whose two triangles run it the same way after orienting marks a fold: the worse of the two goes.
   for (const auto &entry : tris.edges ())
@@ -368,6 +375,7 @@ CoverMesh meshSphereCover (const std::vector<Eigen::Vector3f> &points, const std
     if (forward != 1)
       tris.kill (worse (on[0], on[1]) ? on[0] : on[1]);
   }
+  orient ();  // again, now that no edge contradicts itself
 
   // Holes: boundary loops, walked against the triangles' direction, filled by ear clipping (fairest ear first).
   std::unordered_map<int, int> hole_next;  // hole half-edge b -> a for each boundary half-edge a -> b
@@ -424,7 +432,7 @@ CoverMesh meshSphereCover (const std::vector<Eigen::Vector3f> &points, const std
       for (const auto t : tris.onEdge (a, b))
         facing += areaNormal (tris[t], vertex);
     }
-    if (turn.dot (facing) <= 0.0f)
+    if (loop.size () > kAlwaysHoleEdges && turn.dot (facing) <= 0.0f)
     {
       ++mesh.holes_left;
       continue;

@@ -13,6 +13,7 @@ bayesmesh_add_test(test_density_outlier_filter)
 bayesmesh_add_test(test_curvature_weight_estimation)
 bayesmesh_add_test(test_bayesian_shrink)
 bayesmesh_add_test(test_sphere_cover)
+bayesmesh_add_test(test_sphere_cover_mesher)
 
 # find_package(bayesmesh) from an install tree, as a downstream app does.
 add_test(NAME downstream_package
@@ -24,5 +25,6 @@ set_tests_properties(downstream_package PROPERTIES TIMEOUT 900)
 if(BAYESMESH_BUILD_APPS)
   bayesmesh_add_test(test_apps)
   target_compile_definitions(test_apps PRIVATE BAYESMESH_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
-  add_dependencies(test_apps bayesmesh_density_filter bayesmesh_weights bayesmesh_shrink)
+  add_dependencies(test_apps bayesmesh_density_filter bayesmesh_weights bayesmesh_shrink bayesmesh_mesh
+                   bayesmesh_reconstruct)
 endif()

@@ -15,7 +15,14 @@ namespace fs = std::filesystem;
 namespace {
 
 const std::string kBin = BAYESMESH_BIN_DIR;
-const char *const kApps[] = {"bayesmesh_density_filter", "bayesmesh_weights", "bayesmesh_shrink"};
+struct App
+{
+  const char *name;
+  const char *output;  // a valid output file name
+};
+const App kApps[] = {{"bayesmesh_density_filter", "out.pcd"}, {"bayesmesh_weights", "out.pcd"},
+                     {"bayesmesh_shrink", "out.pcd"},         {"bayesmesh_mesh", "out.ply"},
+                     {"bayesmesh_reconstruct", "out.ply"}};
 
 struct Result
 {
@@ -72,16 +79,17 @@ protected:
 
 TEST_F (Apps, HelpAndUsage)
 {
-  for (const char *app : kApps)
+  for (const App &a : kApps)
   {
+    const char *app = a.name;
     const Result help = run (app, "-h");
     EXPECT_EQ (help.code, 0) << app;
     EXPECT_NE (help.output.find ("Usage"), std::string::npos) << app;
     EXPECT_NE (help.output.find ("default"), std::string::npos) << app;
     EXPECT_EQ (run (app, "").code, 1) << app;
-    EXPECT_EQ (run (app, grid ("in.xyz") + " " + path ("o.pcd") + " -bogus 1").code, 1) << app;
-    EXPECT_EQ (run (app, grid ("in.xyz") + " " + path ("o.pcd") + " -threads abc").code, 1) << app;
-    EXPECT_FALSE (fs::exists (path ("o.pcd")));
+    EXPECT_EQ (run (app, grid ("in.xyz") + " " + path (a.output) + " -bogus 1").code, 1) << app;
+    EXPECT_EQ (run (app, grid ("in.xyz") + " " + path (a.output) + " -threads abc").code, 1) << app;
+    EXPECT_FALSE (fs::exists (path (a.output)));
   }
 }
 
@@ -95,22 +103,23 @@ TEST_F (Apps, BadInputsGiveOneLineErrorsAndNoOutput)
       write ("nan.xyz", "nan nan nan\nnan 1 2\n"),
       dir_.string (),
   };
-  for (const char *app : kApps)
+  for (const App &a : kApps)
     for (const auto &in : cases)
     {
-      const Result r = run (app, in + " " + path ("out.pcd"));
-      EXPECT_EQ (r.code, 1) << app << " " << in << "\n" << r.output;
-      EXPECT_NE (r.output.find ("error:"), std::string::npos) << app << " " << in;
-      EXPECT_FALSE (fs::exists (path ("out.pcd"))) << app << " " << in;
+      const Result r = run (a.name, in + " " + path (a.output));
+      EXPECT_EQ (r.code, 1) << a.name << " " << in << "\n" << r.output;
+      EXPECT_NE (r.output.find ("error:"), std::string::npos) << a.name << " " << in;
+      EXPECT_FALSE (fs::exists (path (a.output))) << a.name << " " << in;
     }
 }
 
 TEST_F (Apps, UnwritableOutputIsReportedBeforeWork)
 {
   const std::string in = grid ("in.xyz");
-  for (const char *app : kApps)
+  for (const App &a : kApps)
   {
-    EXPECT_EQ (run (app, in + " " + path ("no/such/dir/out.pcd")).code, 1) << app;
+    const char *app = a.name;
+    EXPECT_EQ (run (app, in + " " + path (std::string ("no/such/dir/") + a.output)).code, 1) << app;
     EXPECT_EQ (run (app, in + " " + dir_.string ()).code, 1) << app;  // a directory as output
     EXPECT_EQ (run (app, in + " " + path ("out.unknown")).code, 1) << app;
     EXPECT_FALSE (fs::exists (path ("no")));
@@ -121,9 +130,10 @@ TEST_F (Apps, UnwritableOutputIsReportedBeforeWork)
 TEST_F (Apps, RunOnAGridAndOnDegenerateClouds)
 {
   const std::string in = grid ("in.xyz");
-  for (const char *app : kApps)
+  for (const App &a : kApps)
   {
-    const std::string out = path (std::string (app) + ".pcd");
+    const char *app = a.name;
+    const std::string out = path (std::string (app) + "_" + a.output);
     const Result r = run (app, in + " " + out);
     EXPECT_EQ (r.code, 0) << app << "\n" << r.output;
     EXPECT_TRUE (fs::exists (out)) << app;
@@ -139,13 +149,13 @@ TEST_F (Apps, RunOnAGridAndOnDegenerateClouds)
     line += std::to_string (0.001 * i) + " 0 0\n";
   const std::string degenerate[] = {write ("two.xyz", "0 0 0\n1 1 1\n"), write ("line.xyz", line),
                                     write ("identical.xyz", identical)};
-  for (const char *app : kApps)
+  for (const App &a : kApps)
     for (const auto &cloud : degenerate)
     {
-      const std::string out = path ("degenerate.pcd");
-      const Result r = run (app, cloud + " " + out);
-      EXPECT_TRUE (r.code == 0 || r.code == 1) << app << " " << cloud << "\n" << r.output;
-      EXPECT_EQ (fs::exists (out), r.code == 0) << app << " " << cloud << "\n" << r.output;
+      const std::string out = path (std::string ("degenerate_") + a.output);
+      const Result r = run (a.name, cloud + " " + out);
+      EXPECT_TRUE (r.code == 0 || r.code == 1) << a.name << " " << cloud << "\n" << r.output;
+      EXPECT_EQ (fs::exists (out), r.code == 0) << a.name << " " << cloud << "\n" << r.output;
       fs::remove (out);
     }
 }

@@ -1,9 +1,11 @@
 #pragma once
 
+#include <array>
 #include <stdexcept>
 #include <string>
 #include <vector>
 
+#include <Eigen/Core>
 #include <pcl/PCLPointCloud2.h>
 #include <pcl/conversions.h>
 #include <pcl/point_cloud.h>
@@ -45,5 +47,10 @@ void savePoints(const std::string& path, const pcl::PointCloud<PointT>& cloud)
 // a regular file, extension not among `allowed_extensions`, compared case-insensitively, with or without the
 // leading dot), WITHOUT creating the file. Apps call it before doing any work.
 void checkWritable(const std::string& path, const std::vector<std::string>& allowed_extensions);
+
+// Writes a triangle mesh with per-vertex normals as .ply (binary), .obj, .stl (binary) or .vtk (legacy ASCII),
+// by extension, through a temporary file renamed over `path`. Throws IoError.
+void saveMesh(const std::string& path, const std::vector<Eigen::Vector3f>& vertices,
+              const std::vector<Eigen::Vector3f>& normals, const std::vector<std::array<int, 3>>& triangles);
 
 }  // namespace bayesmesh

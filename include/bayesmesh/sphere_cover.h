@@ -44,7 +44,7 @@ namespace bayesmesh {
 
 struct CoverMeshOptions
 {
-  int max_hole_edges = 40;  // boundary loops of at most this many edges are filled
+  int max_hole_edges = 200;  // boundary loops of at most this many edges are filled
 };
 
 struct CoverMesh
@@ -57,11 +57,14 @@ struct CoverMesh
 };
 
 /** Connects the cover's vertices into a manifold mesh (paper section 5). Each point belongs to the sphere
-  * whose power distance |p - c|^2 - r^2 is least (a power diagram of the spheres, restricted to the sampled
-  * surface); two spheres are neighbours when neighbouring points belong to them, and the triangles are the
-  * 3-cycles of that graph. Edges with more than two triangles and vertices whose triangles are not one fan keep
-  * only the triangles that pass the normal test D = |n . N| >= 0.8 of (16)-(17) and are fairest by (18); holes
-  * up to max_hole_edges are filled; triangles are oriented consistently; unused vertices are dropped. */
+  * whose centre is nearest (the Voronoi diagram of the centres, restricted to the sampled surface); two spheres
+  * are neighbours when neighbouring points belong to them (their spheres then intersect), and the triangles are
+  * the 3-cycles of that graph, after dropping one diagonal of every quad where four cells meet. Edges with more
+  * than two triangles and vertices whose triangles are not one fan keep the triangles that pass the normal test
+  * D = |n . N| >= 0.8 of (16)-(17) and are fairest by (18); triangles are oriented consistently (folds removed),
+  * holes up to max_hole_edges are filled by ear clipping (the border of an open surface is told from a hole by
+  * the way its loop turns), slivers and unused vertices are dropped, and closed components face outward.
+  * Not checked yet: self-intersections. */
 CoverMesh meshSphereCover (const std::vector<Eigen::Vector3f> &points, const std::vector<CoverSphere> &spheres,
                            const CoverMeshOptions &options);
 

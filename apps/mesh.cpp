@@ -1,0 +1,58 @@
+// bayesmesh_mesh: sphere-cover meshing (paper section 5) of an already shrunk cloud.
+#include "app_common.h"
+
+#include <bayesmesh/point_io.h>
+#include <bayesmesh/sphere_cover_mesher.h>
+
+#include <cstdio>
+
+using namespace bayesmesh;
+
+int main (int argc, char **argv)
+{
+  const std::vector<app::Option> options = {
+      {"-tolerance", "T", "error tolerance of a sphere, times the bounding-box diagonal", "0.002"},
+      {"-max_hole", "H", "fill holes of at most H boundary edges (open borders never)", "200"},
+      {"-threads", "N", "OpenMP threads for normals, 0 = all cores", "0"},
+  };
+  return app::run ([&] {
+    const app::Arguments args (argc, argv, options);
+    if (args.help () || args.positional ().size () != 2)
+    {
+      app::printUsage ("bayesmesh_mesh", "IN.{pcd,ply,xyz,txt,off,conf} OUT.{ply,obj,vtk,stl} [options]",
+                       "Meshes an already denoised cloud (bayesmesh_shrink's output keeps its normals and weights; "
+                       "other clouds get PCA normals) by an adaptive sphere cover (paper section 5) and writes a "
+                       "manifold triangle mesh.",
+                       options);
+      return args.help () ? 0 : 1;
+    }
+    const std::string in = args.positional ()[0], out = args.positional ()[1];
+    checkWritable (out, {"ply", "obj", "vtk", "stl"});
+    const double tolerance = args.number ("-tolerance", 0.002);
+    if (!(tolerance > 0.0))
+      throw std::runtime_error ("-tolerance must be positive");
+
+    app::Stopwatch watch;
+    const auto cloud = app::loadWeightedCloud (in, args.integer ("-threads", 0));
+    std::printf ("loaded %zu points with normals from %s in %.3f s\n", cloud->size (), in.c_str (), watch.seconds ());
+
+    app::Stopwatch mesh_time;
+    SphereCoverMesher<PointWeighted> mesher;
+    mesher.setErrorTolerance (tolerance);
+    mesher.setMaxHoleEdges (args.integer ("-max_hole", 200));
+    mesher.setInputCloud (cloud);
+    pcl::PointCloud<PointWeighted> vertices;
+    std::vector<pcl::Vertices> polygons;
+    mesher.reconstruct (vertices, polygons);
+    if (polygons.empty ())
+      throw std::runtime_error ("no triangle could be made");
+    const MeshReport r = app::writeMesh (out, vertices, polygons);
+    std::printf ("mesh: %zu spheres, %zu vertices, %zu triangles, %zu holes filled, %zu left open, "
+                 "%zu boundary edges, %zu non-manifold edges, %zu components, Euler %ld, %.3f s\n",
+                 mesher.getNumberOfSpheres (), r.vertices, r.triangles, mesher.getHolesFilled (),
+                 mesher.getHolesLeft (), r.boundary_edges, r.non_manifold_edges, r.components, r.euler,
+                 mesh_time.seconds ());
+    std::printf ("wrote %s\n", out.c_str ());
+    return 0;
+  });
+}

@@ -1,0 +1,88 @@
+#pragma once
+
+#include <bayesmesh/sphere_cover_mesher.h>
+
+#include <pcl/conversions.h>
+
+#include <cmath>
+
+namespace bayesmesh {
+namespace detail {
+
+inline float weightOf (const PointWeighted &p) { return p.weight; }
+template <typename PointT>
+float weightOf (const PointT &)
+{
+  return 1.0f;
+}
+
+}  // namespace detail
+}  // namespace bayesmesh
+
+template <typename PointNT>
+bayesmesh::CoverMesh bayesmesh::SphereCoverMesher<PointNT>::build ()
+{
+  std::vector<Eigen::Vector3f> points, normals;
+  std::vector<float> weights;
+  for (const auto i : *this->indices_)
+  {
+    const PointNT &p = (*this->input_)[i];
+    const Eigen::Vector3f n (p.normal_x, p.normal_y, p.normal_z);
+    if (!p.getVector3fMap ().allFinite () || !n.allFinite () || !(n.squaredNorm () > 0.0f))
+      continue;
+    points.push_back (p.getVector3fMap ());
+    normals.push_back (n.normalized ());
+    weights.push_back (std::isfinite (detail::weightOf (p)) ? detail::weightOf (p) : 0.0f);
+  }
+  const std::vector<CoverSphere> spheres = coverBySpheres (points, normals, weights, cover_);
+  spheres_ = spheres.size ();
+  CoverMesh mesh = meshSphereCover (points, spheres, mesh_);
+  holes_filled_ = mesh.holes_filled;
+  holes_left_ = mesh.holes_left;
+  return mesh;
+}
+
+template <typename PointNT>
+void bayesmesh::SphereCoverMesher<PointNT>::performReconstruction (pcl::PolygonMesh &output)
+{
+  const CoverMesh mesh = build ();
+  pcl::PointCloud<pcl::PointNormal> vertices;
+  for (std::size_t v = 0; v < mesh.vertices.size (); ++v)
+  {
+    pcl::PointNormal p;
+    p.getVector3fMap () = mesh.vertices[v];
+    p.getNormalVector3fMap () = mesh.normals[v];
+    p.curvature = 0.0f;
+    vertices.push_back (p);
+  }
+  pcl::toPCLPointCloud2 (vertices, output.cloud);  // replaces the input the base class put there
+  output.polygons.clear ();
+  for (const auto &t : mesh.triangles)
+  {
+    pcl::Vertices polygon;
+    polygon.vertices.assign (t.begin (), t.end ());
+    output.polygons.push_back (polygon);
+  }
+}
+
+template <typename PointNT>
+void bayesmesh::SphereCoverMesher<PointNT>::performReconstruction (pcl::PointCloud<PointNT> &points,
+                                                                   std::vector<pcl::Vertices> &polygons)
+{
+  const CoverMesh mesh = build ();
+  points.clear ();
+  for (std::size_t v = 0; v < mesh.vertices.size (); ++v)
+  {
+    PointNT p;
+    p.getVector3fMap () = mesh.vertices[v];
+    p.getNormalVector3fMap () = mesh.normals[v];
+    points.push_back (p);
+  }
+  polygons.clear ();
+  for (const auto &t : mesh.triangles)
+  {
+    pcl::Vertices polygon;
+    polygon.vertices.assign (t.begin (), t.end ());
+    polygons.push_back (polygon);
+  }
+}

@@ -1,0 +1,58 @@
+#pragma once
+
+#include <bayesmesh/point_types.h>
+#include <bayesmesh/sphere_cover.h>
+
+#include <pcl/surface/reconstruction.h>
+
+namespace bayesmesh {
+
+/** \brief Meshes a denoised, oriented-or-not cloud with normals by an adaptive sphere cover (paper section 5).
+  *
+  * Spheres grow as large as the prior (7) allows within the tolerance (relative to the bounding-box diagonal),
+  * each one gives an auxiliary vertex at the minimiser of its quadric (on a crease the crease, at a corner the
+  * corner), the vertices are connected through the spheres' restricted Voronoi cells and cleaned to a manifold
+  * (see sphere_cover.h). The vertices are new points, as with pcl::Poisson: the output cloud holds them, with
+  * their normals. Weights: the `weight` field of PointWeighted (BayesianShrink's output), 1 for other types.
+  * Input normals need no orientation; output triangles are consistently oriented, outward where closed.
+  */
+template <typename PointNT>
+class SphereCoverMesher : public pcl::SurfaceReconstruction<PointNT>
+{
+public:
+  using Ptr = std::shared_ptr<SphereCoverMesher<PointNT>>;
+  using ConstPtr = std::shared_ptr<const SphereCoverMesher<PointNT>>;
+
+  SphereCoverMesher () { this->check_tree_ = false; }  // the cover builds its own search structures
+
+  /** RMS distance a sphere's points may keep from its quadric's planes, times the diagonal (default 0.002):
+    * smaller gives more, smaller triangles. */
+  void setErrorTolerance (double tolerance) { cover_.tolerance = tolerance; }
+  double getErrorTolerance () const { return cover_.tolerance; }
+  /** Boundary loops of at most this many edges are filled (default 200); open borders never are. */
+  void setMaxHoleEdges (int edges) { mesh_.max_hole_edges = edges; }
+  int getMaxHoleEdges () const { return mesh_.max_hole_edges; }
+
+  std::size_t getNumberOfSpheres () const { return spheres_; }
+  std::size_t getHolesFilled () const { return holes_filled_; }
+  std::size_t getHolesLeft () const { return holes_left_; }
+
+  std::string getClassName () const override { return "SphereCoverMesher"; }
+
+protected:
+  void performReconstruction (pcl::PolygonMesh &output) override;
+  void performReconstruction (pcl::PointCloud<PointNT> &points, std::vector<pcl::Vertices> &polygons) override;
+
+private:
+  CoverMesh build ();
+
+  SphereCoverOptions cover_;
+  CoverMeshOptions mesh_;
+  std::size_t spheres_ = 0, holes_filled_ = 0, holes_left_ = 0;
+};
+
+}  // namespace bayesmesh
+
+#ifdef PCL_NO_PRECOMPILE
+#include <bayesmesh/impl/sphere_cover_mesher.hpp>
+#endif

@@ -1,0 +1,189 @@
+// SphereCoverMesher after the whole pipeline (density filter, shrink), on the synthetic shapes.
+#include <bayesmesh/bayesian_shrink.h>
+#include <bayesmesh/density_outlier_filter.h>
+#include <bayesmesh/mesh_checks.h>
+#include <bayesmesh/sphere_cover_mesher.h>
+
+#include <synthetic_shapes.h>
+
+#include <pcl/common/io.h>
+
+#include <gtest/gtest.h>
+
+#include <limits>
+
+using namespace bayesmesh;
+using bayesmesh::test::Shape;
+
+namespace {
+
+using Cloud = pcl::PointCloud<pcl::PointXYZ>;
+
+pcl::PointCloud<PointWeighted>::Ptr shrunk (const Cloud::ConstPtr &cloud)
+{
+  DensityOutlierFilter<pcl::PointXYZ> filter;
+  filter.setInputCloud (cloud);
+  pcl::Indices kept;
+  filter.filter (kept);
+  auto clean = std::make_shared<Cloud> ();
+  pcl::copyPointCloud (*cloud, kept, *clean);
+  std::vector<float> densities;
+  for (const auto i : kept)
+    densities.push_back (filter.getDensities ()[i]);
+  BayesianShrink<pcl::PointXYZ> shrink;
+  shrink.setInputCloud (clean);
+  shrink.setDensities (densities, filter.getSigma ());
+  auto out = std::make_shared<pcl::PointCloud<PointWeighted>> ();
+  shrink.process (*out);
+  return out;
+}
+
+struct Mesh
+{
+  std::vector<Eigen::Vector3f> vertices;
+  std::vector<std::array<int, 3>> triangles;
+  MeshReport report;
+};
+
+Mesh mesh (const pcl::PointCloud<PointWeighted>::ConstPtr &cloud, double tolerance = 0.002)
+{
+  SphereCoverMesher<PointWeighted> mesher;
+  mesher.setErrorTolerance (tolerance);
+  mesher.setInputCloud (cloud);
+  pcl::PolygonMesh polygon_mesh;
+  mesher.reconstruct (polygon_mesh);
+  pcl::PointCloud<pcl::PointNormal> vertices;
+  pcl::fromPCLPointCloud2 (polygon_mesh.cloud, vertices);
+  Mesh m;
+  for (const auto &p : vertices)
+    m.vertices.push_back (p.getVector3fMap ());
+  for (const auto &poly : polygon_mesh.polygons)
+    m.triangles.push_back ({static_cast<int> (poly.vertices[0]), static_cast<int> (poly.vertices[1]),
+                            static_cast<int> (poly.vertices[2])});
+  m.report = checkMesh (m.vertices, m.triangles);
+  return m;
+}
+
+test::SampledCloud sample (Shape shape, std::size_t n = 100000)
+{
+  test::SampleOptions o;
+  o.shape = shape;
+  o.num_points = n;
+  o.noise = 0.005;
+  o.outlier_fraction = 0.05;
+  o.seed = 3;
+  return test::sampleShape (o);
+}
+
+}  // namespace
+
+TEST (SphereCoverMesher, ClosedManifoldOnSmoothShapes)
+{
+  // Measured on seeds 1-5: sphere, cylinder and torus close every time.
+  const std::pair<Shape, long> shapes[] = {{Shape::Sphere, 2}, {Shape::Cylinder, 2}, {Shape::Torus, 0}};
+  for (const auto &[shape, euler] : shapes)
+  {
+    const auto s = sample (shape);
+    const Mesh m = mesh (shrunk (s.cloud));
+    const MeshReport &r = m.report;
+    EXPECT_GT (r.triangles, 500u) << test::shapeName (shape);
+    EXPECT_EQ (r.non_manifold_edges, 0u) << test::shapeName (shape);
+    EXPECT_EQ (r.boundary_edges, 0u) << test::shapeName (shape);
+    EXPECT_EQ (r.inconsistent_edges, 0u) << test::shapeName (shape);
+    EXPECT_EQ (r.degenerate_triangles, 0u) << test::shapeName (shape);
+    EXPECT_EQ (r.non_fan_vertices, 0u) << test::shapeName (shape);
+    EXPECT_EQ (r.isolated_vertices, 0u) << test::shapeName (shape);
+    EXPECT_EQ (r.components, 1u) << test::shapeName (shape);
+    EXPECT_EQ (r.euler, euler) << test::shapeName (shape);
+    // The vertices lie on the true surface, to the noise left after the shrink.
+    double worst = 0.0;
+    for (const auto &v : m.vertices)
+      worst = std::max (worst, test::distanceToSurface (shape, v.cast<double> ()));
+    EXPECT_LT (worst, 0.01 * test::diagonal (shape)) << test::shapeName (shape);
+  }
+}
+
+TEST (SphereCoverMesher, BoxHasNoNonManifoldEdges)
+{
+  // Not closed on every sample yet: over seeds 1-5 the box kept 0, 69, 0, 89 and 43 boundary edges and 0, 8,
+  // 0, 3, 1 vertices that are not one fan (holes along the creases that the filling does not take yet; the
+  // issue stays open). Asserted: what holds on all of them.
+  for (const std::uint64_t seed : {1u, 2u, 3u, 4u, 5u})
+  {
+    test::SampleOptions o;
+    o.shape = Shape::Box;
+    o.num_points = 100000;
+    o.noise = 0.005;
+    o.outlier_fraction = 0.05;
+    o.seed = seed;
+    const MeshReport r = mesh (shrunk (test::sampleShape (o).cloud)).report;
+    EXPECT_EQ (r.non_manifold_edges, 0u) << seed;
+    EXPECT_EQ (r.inconsistent_edges, 0u) << seed;
+    EXPECT_EQ (r.degenerate_triangles, 0u) << seed;
+    EXPECT_EQ (r.components, 1u) << seed;
+  }
+}
+
+TEST (SphereCoverMesher, ToleranceControlsTheTriangleCount)
+{
+  const auto cloud = shrunk (sample (Shape::Torus).cloud);
+  std::size_t last = std::numeric_limits<std::size_t>::max ();
+  for (const double tolerance : {0.0005, 0.001, 0.002, 0.005})
+  {
+    const std::size_t count = mesh (cloud, tolerance).report.triangles;
+    EXPECT_LT (count, last) << tolerance;
+    last = count;
+  }
+}
+
+TEST (SphereCoverMesher, TwoSpheresAndAFlatPatch)
+{
+  const auto first = sample (Shape::Sphere, 50000);
+  auto two = std::make_shared<Cloud> (*first.cloud);
+  for (auto p : *first.cloud)
+  {
+    p.x += 3.0f;
+    two->push_back (p);
+  }
+  const MeshReport r2 = mesh (shrunk (two)).report;
+  EXPECT_EQ (r2.components, 2u);
+  EXPECT_EQ (r2.boundary_edges, 0u);
+  EXPECT_EQ (r2.euler, 4);
+
+  test::SampleOptions o;
+  o.shape = Shape::Plane;
+  o.num_points = 50000;
+  o.noise = 0.002;
+  const MeshReport rp = mesh (shrunk (test::sampleShape (o).cloud)).report;
+  EXPECT_EQ (rp.non_manifold_edges, 0u);
+  EXPECT_EQ (rp.components, 1u);
+  EXPECT_GT (rp.boundary_edges, 0u);
+  EXPECT_EQ (rp.euler, 1);  // an open disc: one border, no hole
+}
+
+TEST (SphereCoverMesher, DegenerateInputs)
+{
+  auto empty = std::make_shared<pcl::PointCloud<PointWeighted>> ();
+  EXPECT_TRUE (mesh (empty).triangles.empty ());
+
+  auto three = std::make_shared<pcl::PointCloud<PointWeighted>> ();
+  for (int i = 0; i < 3; ++i)
+  {
+    PointWeighted p{};
+    p.x = float (i);
+    p.y = float (i % 2);
+    p.normal_z = 1.0f;
+    p.weight = 1.0f;
+    three->push_back (p);
+  }
+  EXPECT_NO_THROW (mesh (three));
+
+  // NaN points and NaN normals are skipped.
+  auto cloud = std::make_shared<pcl::PointCloud<PointWeighted>> (*shrunk (sample (Shape::Sphere, 30000).cloud));
+  (*cloud)[0].x = std::numeric_limits<float>::quiet_NaN ();
+  (*cloud)[1].normal_x = std::numeric_limits<float>::quiet_NaN ();
+  cloud->is_dense = false;
+  const MeshReport r = mesh (cloud).report;
+  EXPECT_EQ (r.boundary_edges, 0u);
+  EXPECT_EQ (r.euler, 2);
+}
