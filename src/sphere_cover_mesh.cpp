@@ -253,6 +253,7 @@ CoverMesh meshSphereCover (const std::vector<Eigen::Vector3f> &points, const std
     return fairness (tris[s], vertex) > fairness (tris[t], vertex);
   };
 
+  auto cleanup = [&] {
   for (int pass = 0; pass < 3; ++pass)
   {
     // Edges with more than two triangles keep the two best.
@@ -315,6 +316,8 @@ CoverMesh meshSphereCover (const std::vector<Eigen::Vector3f> &points, const std
           tris.kill (around[s]);
     }
   }
+  };
+  cleanup ();
 
   // Consistent orientation: across every edge, the two triangles run it in opposite directions.
   std::vector<int> component;
@@ -375,7 +378,8 @@ CoverMesh meshSphereCover (const std::vector<Eigen::Vector3f> &points, const std
     if (forward != 1)
       tris.kill (worse (on[0], on[1]) ? on[0] : on[1]);
   }
-  orient ();  // again, now that no edge contradicts itself
+  cleanup ();  // removing folds can leave a vertex with two fans
+  orient ();   // again, now that no edge contradicts itself
 
   // Holes: boundary loops, walked against the triangles' direction, filled by ear clipping (fairest ear first).
   std::unordered_map<int, int> hole_next;  // hole half-edge b -> a for each boundary half-edge a -> b

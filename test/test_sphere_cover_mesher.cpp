@@ -64,64 +64,46 @@ Mesh mesh (const pcl::PointCloud<PointWeighted>::ConstPtr &cloud, double toleran
   return m;
 }
 
-test::SampledCloud sample (Shape shape, std::size_t n = 100000)
+test::SampledCloud sample (Shape shape, std::size_t n = 100000, std::uint64_t seed = 3)
 {
   test::SampleOptions o;
   o.shape = shape;
   o.num_points = n;
   o.noise = 0.005;
   o.outlier_fraction = 0.05;
-  o.seed = 3;
+  o.seed = seed;
   return test::sampleShape (o);
 }
 
 }  // namespace
 
-TEST (SphereCoverMesher, ClosedManifoldOnSmoothShapes)
+TEST (SphereCoverMesher, ClosedManifoldOnEveryShape)
 {
-  // Measured on seeds 1-5: sphere, cylinder and torus close every time.
-  const std::pair<Shape, long> shapes[] = {{Shape::Sphere, 2}, {Shape::Cylinder, 2}, {Shape::Torus, 0}};
-  for (const auto &[shape, euler] : shapes)
-  {
-    const auto s = sample (shape);
-    const Mesh m = mesh (shrunk (s.cloud));
-    const MeshReport &r = m.report;
-    EXPECT_GT (r.triangles, 500u) << test::shapeName (shape);
-    EXPECT_EQ (r.non_manifold_edges, 0u) << test::shapeName (shape);
-    EXPECT_EQ (r.boundary_edges, 0u) << test::shapeName (shape);
-    EXPECT_EQ (r.inconsistent_edges, 0u) << test::shapeName (shape);
-    EXPECT_EQ (r.degenerate_triangles, 0u) << test::shapeName (shape);
-    EXPECT_EQ (r.non_fan_vertices, 0u) << test::shapeName (shape);
-    EXPECT_EQ (r.isolated_vertices, 0u) << test::shapeName (shape);
-    EXPECT_EQ (r.components, 1u) << test::shapeName (shape);
-    EXPECT_EQ (r.euler, euler) << test::shapeName (shape);
-    // The vertices lie on the true surface, to the noise left after the shrink.
-    double worst = 0.0;
-    for (const auto &v : m.vertices)
-      worst = std::max (worst, test::distanceToSurface (shape, v.cast<double> ()));
-    EXPECT_LT (worst, 0.01 * test::diagonal (shape)) << test::shapeName (shape);
-  }
-}
-
-TEST (SphereCoverMesher, BoxHasNoNonManifoldEdges)
-{
-  // Not closed on every sample yet: over seeds 1-5 the box kept 0, 69, 0, 89 and 43 boundary edges and 0, 8,
-  // 0, 3, 1 vertices that are not one fan (holes along the creases that the filling does not take yet; the
-  // issue stays open). Asserted: what holds on all of them.
-  for (const std::uint64_t seed : {1u, 2u, 3u, 4u, 5u})
-  {
-    test::SampleOptions o;
-    o.shape = Shape::Box;
-    o.num_points = 100000;
-    o.noise = 0.005;
-    o.outlier_fraction = 0.05;
-    o.seed = seed;
-    const MeshReport r = mesh (shrunk (test::sampleShape (o).cloud)).report;
-    EXPECT_EQ (r.non_manifold_edges, 0u) << seed;
-    EXPECT_EQ (r.inconsistent_edges, 0u) << seed;
-    EXPECT_EQ (r.degenerate_triangles, 0u) << seed;
-    EXPECT_EQ (r.components, 1u) << seed;
-  }
+  // Measured on seeds 1-5: every shape closes every time; two of them are asserted here.
+  const std::pair<Shape, long> shapes[] = {
+      {Shape::Sphere, 2}, {Shape::Box, 2}, {Shape::Cylinder, 2}, {Shape::Torus, 0}};
+  for (const std::uint64_t seed : {3u, 4u})
+    for (const auto &[shape, euler] : shapes)
+    {
+      const std::string what = std::string (test::shapeName (shape)) + " seed " + std::to_string (seed);
+      const auto s = sample (shape, 100000, seed);
+      const Mesh m = mesh (shrunk (s.cloud));
+      const MeshReport &r = m.report;
+      EXPECT_GT (r.triangles, 500u) << what;
+      EXPECT_EQ (r.non_manifold_edges, 0u) << what;
+      EXPECT_EQ (r.boundary_edges, 0u) << what;
+      EXPECT_EQ (r.inconsistent_edges, 0u) << what;
+      EXPECT_EQ (r.degenerate_triangles, 0u) << what;
+      EXPECT_EQ (r.non_fan_vertices, 0u) << what;
+      EXPECT_EQ (r.isolated_vertices, 0u) << what;
+      EXPECT_EQ (r.components, 1u) << what;
+      EXPECT_EQ (r.euler, euler) << what;
+      // The vertices lie on the true surface, to the noise left after the shrink.
+      double worst = 0.0;
+      for (const auto &v : m.vertices)
+        worst = std::max (worst, test::distanceToSurface (shape, v.cast<double> ()));
+      EXPECT_LT (worst, 0.01 * test::diagonal (shape)) << what;
+    }
 }
 
 TEST (SphereCoverMesher, ToleranceControlsTheTriangleCount)
