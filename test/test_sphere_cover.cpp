@@ -146,6 +146,12 @@ TEST (MeshChecks, SeeWhatTheyShouldSee)
   EXPECT_EQ (checkMesh (v, {{0, 1, 2}, {1, 0, 3}, {0, 1, 4}}).non_manifold_edges, 1u);
   EXPECT_EQ (checkMesh (v, {{0, 1, 2}, {0, 3, 4}}).non_fan_vertices, 1u);
   EXPECT_EQ (checkMesh (v, {{0, 1, 1}}).degenerate_triangles, 1u);
+  EXPECT_EQ (tetra.intersecting_pairs, 0u);
+  // Two triangles that pierce each other, sharing no vertex, and two that lie apart.
+  const std::vector<Eigen::Vector3f> w = {{0, 0, 0}, {2, 0, 0}, {0, 2, 0}, {0.5f, 0.5f, -1}, {0.5f, 0.5f, 1}, {1.5f, 1.5f, 1},
+                                          {5, 5, 5}, {6, 5, 5}, {5, 6, 5}};
+  EXPECT_EQ (countSelfIntersections (w, {{0, 1, 2}, {3, 4, 5}}), 1u);
+  EXPECT_EQ (countSelfIntersections (w, {{0, 1, 2}, {6, 7, 8}}), 0u);
 }
 
 namespace {

@@ -98,6 +98,11 @@ TEST (SphereCoverMesher, ClosedManifoldOnEveryShape)
       EXPECT_EQ (r.isolated_vertices, 0u) << what;
       EXPECT_EQ (r.components, 1u) << what;
       EXPECT_EQ (r.euler, euler) << what;
+      // Self-intersections are not asserted yet (the issue stays open): measured pairs of triangles cutting
+      // each other, seeds 3 / 4: sphere 0 / 0, torus 0 / 3, box 309 / 336, cylinder 98 / 74; on the box and the
+      // cylinder 22 and 6 (seed 3) before the holes are filled, so the filling makes most of them.
+      RecordProperty (std::string ("intersecting_pairs_") + test::shapeName (shape) + "_" + std::to_string (seed),
+                      static_cast<int> (r.intersecting_pairs));
       // The vertices lie on the true surface, to the noise left after the shrink.
       double worst = 0.0;
       for (const auto &v : m.vertices)

@@ -19,8 +19,13 @@ struct MeshReport
   std::size_t non_fan_vertices = 0;      // triangles around a vertex that are not one fan
   std::size_t isolated_vertices = 0;     // in no triangle
   std::size_t components = 0;            // connected through edges
+  std::size_t intersecting_pairs = 0;    // pairs of triangles sharing no vertex that cut each other
   long euler = 0;                        // V - E + F over the used vertices
 };
+
+/** Pairs of triangles that share no vertex and cut each other (separating-axis test, boxes swept along x). */
+std::size_t countSelfIntersections (const std::vector<Eigen::Vector3f> &vertices,
+                                    const std::vector<std::array<int, 3>> &triangles);
 
 MeshReport checkMesh (const std::vector<Eigen::Vector3f> &vertices, const std::vector<std::array<int, 3>> &triangles);
 
