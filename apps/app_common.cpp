@@ -3,6 +3,7 @@
 #include <bayesmesh/curvature_weight_estimation.h>
 #include <bayesmesh/density_outlier_filter.h>
 #include <bayesmesh/point_io.h>
+#include <bayesmesh/sphere_cover_mesher.h>
 
 #include <pcl/io/pcd_io.h>
 
@@ -179,9 +180,18 @@ pcl::PointCloud<PointWeighted>::Ptr loadWeightedCloud (const std::string &path, 
   return cloud;
 }
 
-MeshReport writeMesh (const std::string &path, const pcl::PointCloud<PointWeighted> &vertices,
-                      const std::vector<pcl::Vertices> &polygons)
+MeshResult meshAndWrite (const pcl::PointCloud<PointWeighted>::ConstPtr &cloud, double tolerance, int max_hole_edges,
+                         const std::string &path)
 {
+  SphereCoverMesher<PointWeighted> mesher;
+  mesher.setErrorTolerance (tolerance);
+  mesher.setMaxHoleEdges (max_hole_edges);
+  mesher.setInputCloud (cloud);
+  pcl::PointCloud<PointWeighted> vertices;
+  std::vector<pcl::Vertices> polygons;
+  mesher.reconstruct (vertices, polygons);
+  if (polygons.empty ())
+    throw std::runtime_error ("no triangle could be made");
   std::vector<Eigen::Vector3f> v, n;
   for (const auto &p : vertices)
   {
@@ -192,10 +202,13 @@ MeshReport writeMesh (const std::string &path, const pcl::PointCloud<PointWeight
   for (const auto &poly : polygons)
     t.push_back ({static_cast<int> (poly.vertices[0]), static_cast<int> (poly.vertices[1]),
                   static_cast<int> (poly.vertices[2])});
-  const MeshReport report = checkMesh (v, t);
-  if (!t.empty ())
-    saveMesh (path, v, n, t);
-  return report;
+  MeshResult result;
+  result.report = checkMesh (v, t);
+  result.spheres = mesher.getNumberOfSpheres ();
+  result.holes_filled = mesher.getHolesFilled ();
+  result.holes_left = mesher.getHolesLeft ();
+  saveMesh (path, v, n, t);
+  return result;
 }
 
 void progress (const std::string &stage, const std::string &message, const Stopwatch &since)

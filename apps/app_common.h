@@ -84,9 +84,15 @@ FilteredCloud filterOutliers (const pcl::PointCloud<pcl::PointXYZ>::ConstPtr &cl
   * is, anything else through CurvatureWeightEstimation. */
 pcl::PointCloud<PointWeighted>::Ptr loadWeightedCloud (const std::string &path, int threads);
 
-/** Checks the mesh (mesh_checks.h) and, if it has triangles, writes it (saveMesh); returns the check. */
-MeshReport writeMesh (const std::string &path, const pcl::PointCloud<PointWeighted> &vertices,
-                      const std::vector<pcl::Vertices> &polygons);
+/** Meshes \a cloud with SphereCoverMesher, checks the mesh (mesh_checks.h) and writes it (saveMesh); throws when
+  * no triangle could be made. */
+struct MeshResult
+{
+  MeshReport report;
+  std::size_t spheres = 0, holes_filled = 0, holes_left = 0;
+};
+MeshResult meshAndWrite (const pcl::PointCloud<PointWeighted>::ConstPtr &cloud, double tolerance, int max_hole_edges,
+                         const std::string &path);
 
 /** Prints "[stage] message" progress lines on stderr, with the elapsed time. */
 void progress (const std::string &stage, const std::string &message, const Stopwatch &since);

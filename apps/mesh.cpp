@@ -2,7 +2,6 @@
 #include "app_common.h"
 
 #include <bayesmesh/point_io.h>
-#include <bayesmesh/sphere_cover_mesher.h>
 
 #include <cstdio>
 
@@ -37,21 +36,12 @@ int main (int argc, char **argv)
     std::printf ("loaded %zu points with normals from %s in %.3f s\n", cloud->size (), in.c_str (), watch.seconds ());
 
     app::Stopwatch mesh_time;
-    SphereCoverMesher<PointWeighted> mesher;
-    mesher.setErrorTolerance (tolerance);
-    mesher.setMaxHoleEdges (args.integer ("-max_hole", 200));
-    mesher.setInputCloud (cloud);
-    pcl::PointCloud<PointWeighted> vertices;
-    std::vector<pcl::Vertices> polygons;
-    mesher.reconstruct (vertices, polygons);
-    if (polygons.empty ())
-      throw std::runtime_error ("no triangle could be made");
-    const MeshReport r = app::writeMesh (out, vertices, polygons);
+    const app::MeshResult m = app::meshAndWrite (cloud, tolerance, args.integer ("-max_hole", 200), out);
+    const MeshReport &r = m.report;
     std::printf ("mesh: %zu spheres, %zu vertices, %zu triangles, %zu holes filled, %zu left open, "
                  "%zu boundary edges, %zu non-manifold edges, %zu components, Euler %ld, %.3f s\n",
-                 mesher.getNumberOfSpheres (), r.vertices, r.triangles, mesher.getHolesFilled (),
-                 mesher.getHolesLeft (), r.boundary_edges, r.non_manifold_edges, r.components, r.euler,
-                 mesh_time.seconds ());
+                 m.spheres, r.vertices, r.triangles, m.holes_filled, m.holes_left, r.boundary_edges,
+                 r.non_manifold_edges, r.components, r.euler, mesh_time.seconds ());
     std::printf ("wrote %s\n", out.c_str ());
     return 0;
   });

@@ -4,7 +4,6 @@
 
 #include <bayesmesh/bayesian_shrink.h>
 #include <bayesmesh/point_io.h>
-#include <bayesmesh/sphere_cover_mesher.h>
 
 #include <cstdio>
 
@@ -60,19 +59,11 @@ int main (int argc, char **argv)
     if (shrunk->size () < 3)
       throw std::runtime_error ("fewer than 3 points left after filtering: nothing to mesh");
 
-    SphereCoverMesher<PointWeighted> mesher;
-    mesher.setErrorTolerance (tolerance);
-    mesher.setMaxHoleEdges (args.integer ("-max_hole", 200));
-    mesher.setInputCloud (shrunk);
-    pcl::PointCloud<PointWeighted> vertices;
-    std::vector<pcl::Vertices> polygons;
-    mesher.reconstruct (vertices, polygons);
-    if (polygons.empty ())
-      throw std::runtime_error ("no triangle could be made");
-    const MeshReport r = app::writeMesh (out, vertices, polygons);
-    app::progress ("3/3 mesh", std::to_string (mesher.getNumberOfSpheres ()) + " spheres, " +
-                                   std::to_string (r.triangles) + " triangles, " + std::to_string (mesher.getHolesFilled ()) +
-                                   " holes filled, " + std::to_string (mesher.getHolesLeft ()) + " left open", total);
+    const app::MeshResult m = app::meshAndWrite (shrunk, tolerance, args.integer ("-max_hole", 200), out);
+    const MeshReport &r = m.report;
+    app::progress ("3/3 mesh", std::to_string (m.spheres) + " spheres, " + std::to_string (r.triangles) +
+                                   " triangles, " + std::to_string (m.holes_filled) + " holes filled, " +
+                                   std::to_string (m.holes_left) + " left open", total);
     std::printf ("%zu points -> %zu vertices, %zu triangles (%zu boundary edges, %zu non-manifold edges, "
                  "%zu components, Euler %ld) in %.3f s; wrote %s\n",
                  cloud->size (), r.vertices, r.triangles, r.boundary_edges, r.non_manifold_edges, r.components,

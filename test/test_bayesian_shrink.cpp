@@ -3,6 +3,7 @@
 #include <bayesmesh/density_outlier_filter.h>
 #include <bayesmesh/neighbours.h>
 
+#include <pipeline.h>
 #include <synthetic_shapes.h>
 
 #include <pcl/common/io.h>
@@ -32,24 +33,10 @@ test::SampledCloud sample (Shape shape, double noise, double outliers, std::size
   return test::sampleShape (o);
 }
 
-// The whole chain a user runs: density filter, then the shrink (weights inside) and its final filter.
-template <typename PointOutT = PointWeighted>
+template <typename PointOutT>
 pcl::PointCloud<PointOutT> pipeline (const Cloud::ConstPtr &cloud, BayesianShrink<pcl::PointXYZ, PointOutT> &shrink)
 {
-  DensityOutlierFilter<pcl::PointXYZ> filter;
-  filter.setInputCloud (cloud);
-  pcl::Indices kept;
-  filter.filter (kept);
-  auto clean = std::make_shared<Cloud> ();
-  pcl::copyPointCloud (*cloud, kept, *clean);
-  std::vector<float> densities;
-  for (const auto i : kept)
-    densities.push_back (filter.getDensities ()[i]);
-  shrink.setInputCloud (clean);
-  shrink.setDensities (densities, filter.getSigma ());
-  pcl::PointCloud<PointOutT> out;
-  shrink.process (out);
-  return out;
+  return test::filterAndShrink (cloud, shrink);
 }
 
 struct Accuracy

@@ -4,6 +4,7 @@
 #include <bayesmesh/mesh_checks.h>
 #include <bayesmesh/sphere_cover_mesher.h>
 
+#include <pipeline.h>
 #include <synthetic_shapes.h>
 
 #include <pcl/common/io.h>
@@ -21,21 +22,8 @@ using Cloud = pcl::PointCloud<pcl::PointXYZ>;
 
 pcl::PointCloud<PointWeighted>::Ptr shrunk (const Cloud::ConstPtr &cloud)
 {
-  DensityOutlierFilter<pcl::PointXYZ> filter;
-  filter.setInputCloud (cloud);
-  pcl::Indices kept;
-  filter.filter (kept);
-  auto clean = std::make_shared<Cloud> ();
-  pcl::copyPointCloud (*cloud, kept, *clean);
-  std::vector<float> densities;
-  for (const auto i : kept)
-    densities.push_back (filter.getDensities ()[i]);
   BayesianShrink<pcl::PointXYZ> shrink;
-  shrink.setInputCloud (clean);
-  shrink.setDensities (densities, filter.getSigma ());
-  auto out = std::make_shared<pcl::PointCloud<PointWeighted>> ();
-  shrink.process (*out);
-  return out;
+  return std::make_shared<pcl::PointCloud<PointWeighted>> (test::filterAndShrink (cloud, shrink));
 }
 
 struct Mesh

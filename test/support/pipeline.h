@@ -1,0 +1,32 @@
+#pragma once
+// The chain a user runs before meshing, for the tests: density filter, then the shrink (weights inside, and
+// its final filter) on the kept points with their densities.
+
+#include <bayesmesh/bayesian_shrink.h>
+#include <bayesmesh/density_outlier_filter.h>
+
+#include <pcl/common/io.h>
+
+namespace bayesmesh::test {
+
+template <typename PointOutT>
+pcl::PointCloud<PointOutT> filterAndShrink (const pcl::PointCloud<pcl::PointXYZ>::ConstPtr &cloud,
+                                            BayesianShrink<pcl::PointXYZ, PointOutT> &shrink)
+{
+  DensityOutlierFilter<pcl::PointXYZ> filter;
+  filter.setInputCloud (cloud);
+  pcl::Indices kept;
+  filter.filter (kept);
+  auto clean = std::make_shared<pcl::PointCloud<pcl::PointXYZ>> ();
+  pcl::copyPointCloud (*cloud, kept, *clean);
+  std::vector<float> densities;
+  for (const auto i : kept)
+    densities.push_back (filter.getDensities ()[i]);
+  shrink.setInputCloud (clean);
+  shrink.setDensities (densities, filter.getSigma ());
+  pcl::PointCloud<PointOutT> out;
+  shrink.process (out);
+  return out;
+}
+
+}  // namespace bayesmesh::test
