@@ -441,22 +441,48 @@ CoverMesh meshSphereCover (const std::vector<Eigen::Vector3f> &points, const std
       ++mesh.holes_left;
       continue;
     }
+    // Ear clipping in the loop's plane (normal: the facing of its neighbours): an ear must be convex there and
+    // hold no other loop vertex, or its triangle would cut the others; the fairest (18) such ear goes first.
+    // Where none is left the fairest ear that only keeps the mesh manifold is taken.
+    const Eigen::Vector3f plane_n = facing.normalized ();
+    const Eigen::Vector3f axis_u = plane_n.unitOrthogonal (), axis_v = plane_n.cross (axis_u);
+    auto flat = [&] (int v) { return Eigen::Vector2f (axis_u.dot (vertex[v]), axis_v.dot (vertex[v])); };
+    auto cross2 = [] (const Eigen::Vector2f &a, const Eigen::Vector2f &b) { return a.x () * b.y () - a.y () * b.x (); };
     while (loop.size () > 3)
     {
-      std::size_t best = loop.size ();
-      float best_fair = std::numeric_limits<float>::infinity ();
+      std::size_t best = loop.size (), fallback = loop.size ();
+      float best_fair = std::numeric_limits<float>::infinity (), fallback_fair = best_fair;
       for (std::size_t i = 0; i < loop.size (); ++i)
       {
         const int prev = loop[(i + loop.size () - 1) % loop.size ()], next = loop[(i + 1) % loop.size ()];
         if (!tris.onEdge (prev, next).empty () || degenerate ({prev, loop[i], next}))
           continue;  // an existing diagonal would become non-manifold; a flat ear is no face
         const float f = fairness ({prev, loop[i], next}, vertex);
-        if (f < best_fair)
+        if (f < fallback_fair)
+        {
+          fallback_fair = f;
+          fallback = i;
+        }
+        const Eigen::Vector2f a = flat (prev), b = flat (loop[i]), c = flat (next);
+        if (cross2 (b - a, c - b) <= 0.0f)
+          continue;  // reflex in the plane
+        bool empty = true;
+        for (std::size_t j = 0; j < loop.size () && empty; ++j)
+        {
+          const int w = loop[j];
+          if (w == prev || w == loop[i] || w == next)
+            continue;
+          const Eigen::Vector2f p = flat (w);
+          empty = !(cross2 (b - a, p - a) > 0.0f && cross2 (c - b, p - b) > 0.0f && cross2 (a - c, p - c) > 0.0f);
+        }
+        if (empty && f < best_fair)
         {
           best_fair = f;
           best = i;
         }
       }
+      if (best == loop.size ())
+        best = fallback;
       if (best == loop.size ())
         break;
       const int prev = loop[(best + loop.size () - 1) % loop.size ()], next = loop[(best + 1) % loop.size ()];

@@ -86,9 +86,11 @@ TEST (SphereCoverMesher, ClosedManifoldOnEveryShape)
       EXPECT_EQ (r.isolated_vertices, 0u) << what;
       EXPECT_EQ (r.components, 1u) << what;
       EXPECT_EQ (r.euler, euler) << what;
-      // Self-intersections are not asserted yet (the issue stays open): measured pairs of triangles cutting
-      // each other, seeds 3 / 4: sphere 0 / 0, torus 0 / 3, box 309 / 336, cylinder 98 / 74; on the box and the
-      // cylinder 22 and 6 (seed 3) before the holes are filled, so the filling makes most of them.
+      // Self-intersections: none on the smooth shapes. Not yet on those with sharp edges (the issue stays
+      // open): pairs of triangles cutting each other, seeds 3 / 4, box 85 / 106, cylinder 21 / 25; 22 and 6 of
+      // them (seed 3) are there before the holes are filled.
+      if (shape == Shape::Sphere || shape == Shape::Torus)
+        EXPECT_EQ (r.intersecting_pairs, 0u) << what;
       RecordProperty (std::string ("intersecting_pairs_") + test::shapeName (shape) + "_" + std::to_string (seed),
                       static_cast<int> (r.intersecting_pairs));
       // The vertices lie on the true surface, to the noise left after the shrink.
