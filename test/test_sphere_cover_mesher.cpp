@@ -11,6 +11,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <limits>
 
 using namespace bayesmesh;
@@ -111,6 +112,28 @@ TEST (SphereCoverMesher, ToleranceControlsTheTriangleCount)
     EXPECT_LT (count, last) << tolerance;
     last = count;
   }
+}
+
+TEST (SphereCoverMesher, LargeTrianglesOnFacesSmallAtEdges)
+{
+  // Measured on seeds 3 and 4: faces' median triangle area 17 and 24 times that within 2 % of an edge.
+  const Mesh m = mesh (shrunk (sample (Shape::Box).cloud));
+  const double diag = test::diagonal (Shape::Box);
+  std::vector<double> near, far;
+  for (const auto &t : m.triangles)
+  {
+    const Eigen::Vector3f &a = m.vertices[t[0]], &b = m.vertices[t[1]], &c = m.vertices[t[2]];
+    const double area = 0.5 * (b - a).cross (c - a).norm ();
+    const double d = test::distanceToSharpEdge (Shape::Box, ((a + b + c) / 3.0f).cast<double> ());
+    (d < 0.02 * diag ? near : far).push_back (area);
+  }
+  ASSERT_GT (near.size (), 50u);
+  ASSERT_GT (far.size (), 50u);
+  auto median = [] (std::vector<double> v) {
+    std::nth_element (v.begin (), v.begin () + v.size () / 2, v.end ());
+    return v[v.size () / 2];
+  };
+  EXPECT_GT (median (far), 4.0 * median (near));
 }
 
 TEST (SphereCoverMesher, TwoSpheresAndAFlatPatch)
