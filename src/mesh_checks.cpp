@@ -64,6 +64,12 @@ bool trianglesIntersect (const std::array<Eigen::Vector3d, 3> &a, const std::arr
 
 std::size_t countSelfIntersections (const std::vector<Eigen::Vector3f> &v, const std::vector<std::array<int, 3>> &triangles)
 {
+  return findSelfIntersections (v, triangles).size ();
+}
+
+std::vector<std::pair<std::size_t, std::size_t>> findSelfIntersections (const std::vector<Eigen::Vector3f> &v,
+                                                                      const std::vector<std::array<int, 3>> &triangles)
+{
   // Bounding boxes sorted along x; only pairs whose boxes overlap are tested.
   struct Box
   {
@@ -77,7 +83,7 @@ std::size_t countSelfIntersections (const std::vector<Eigen::Vector3f> &v, const
     boxes.push_back ({v[tri[0]].cwiseMin (v[tri[1]]).cwiseMin (v[tri[2]]), v[tri[0]].cwiseMax (v[tri[1]]).cwiseMax (v[tri[2]]), t});
   }
   std::sort (boxes.begin (), boxes.end (), [] (const Box &a, const Box &b) { return a.lo.x () < b.lo.x (); });
-  std::size_t count = 0;
+  std::vector<std::pair<std::size_t, std::size_t>> pairs;
   for (std::size_t i = 0; i < boxes.size (); ++i)
     for (std::size_t j = i + 1; j < boxes.size () && boxes[j].lo.x () <= boxes[i].hi.x (); ++j)
     {
@@ -93,9 +99,11 @@ std::size_t countSelfIntersections (const std::vector<Eigen::Vector3f> &v, const
         continue;
       const std::array<Eigen::Vector3d, 3> pa = {v[ta[0]].cast<double> (), v[ta[1]].cast<double> (), v[ta[2]].cast<double> ()};
       const std::array<Eigen::Vector3d, 3> pb = {v[tb[0]].cast<double> (), v[tb[1]].cast<double> (), v[tb[2]].cast<double> ()};
-      count += trianglesIntersect (pa, pb);
+      if (trianglesIntersect (pa, pb))
+        pairs.emplace_back (std::min (a.t, b.t), std::max (a.t, b.t));
     }
-  return count;
+  std::sort (pairs.begin (), pairs.end ());
+  return pairs;
 }
 
 MeshReport checkMesh (const std::vector<Eigen::Vector3f> &v, const std::vector<std::array<int, 3>> &triangles)

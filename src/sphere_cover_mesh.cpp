@@ -1,3 +1,4 @@
+#include <bayesmesh/mesh_checks.h>
 #include <bayesmesh/neighbours.h>
 #include <bayesmesh/sphere_cover.h>
 
@@ -381,6 +382,8 @@ CoverMesh meshSphereCover (const std::vector<Eigen::Vector3f> &points, const std
   cleanup ();  // removing folds can leave a vertex with two fans
   orient ();   // again, now that no edge contradicts itself
 
+  auto fillHoles = [&] {
+  mesh.holes_left = 0;
   // Holes: boundary loops, walked against the triangles' direction, filled by ear clipping (fairest ear first).
   std::unordered_map<int, int> hole_next;  // hole half-edge b -> a for each boundary half-edge a -> b
   std::unordered_map<int, int> starts;
@@ -497,6 +500,34 @@ CoverMesh meshSphereCover (const std::vector<Eigen::Vector3f> &points, const std
     else
       ++mesh.holes_left;
   }
+  };
+  fillHoles ();
+  const std::size_t holes_found = mesh.holes_filled;  // refills below mend, they find no new holes
+
+  // Triangles that cut each other (mostly fills bent over a crease) go, and their holes are filled again;
+  // three rounds (more changed nothing, measured).
+  for (int round = 0; round < 3; ++round)
+  {
+    std::vector<std::size_t> alive_ids;
+    std::vector<std::array<int, 3>> alive_tris;
+    for (std::size_t t = 0; t < tris.size (); ++t)
+      if (tris.alive (t))
+      {
+        alive_ids.push_back (t);
+        alive_tris.push_back (tris[t]);
+      }
+    const auto pairs = findSelfIntersections (vertex, alive_tris);
+    if (pairs.empty ())
+      break;
+    for (const auto &pr : pairs)
+    {
+      tris.kill (alive_ids[pr.first]);
+      tris.kill (alive_ids[pr.second]);
+    }
+    cleanup ();
+    fillHoles ();
+  }
+  mesh.holes_filled = holes_found;
 
   // Closed components face outward (positive volume).
   component.resize (tris.size (), -1);

@@ -88,8 +88,8 @@ TEST (SphereCoverMesher, ClosedManifoldOnEveryShape)
       EXPECT_EQ (r.components, 1u) << what;
       EXPECT_EQ (r.euler, euler) << what;
       // Self-intersections: none on the smooth shapes. Not yet on those with sharp edges (the issue stays
-      // open): pairs of triangles cutting each other, seeds 3 / 4, box 85 / 106, cylinder 21 / 25; 22 and 6 of
-      // them (seed 3) are there before the holes are filled.
+      // open): pairs of triangles cutting each other, seeds 3 / 4, box 23 / 39, cylinder 8 / 12 (of about
+      // 2,100 triangles), left after removing and refilling the cut triangles.
       if (shape == Shape::Sphere || shape == Shape::Torus)
         EXPECT_EQ (r.intersecting_pairs, 0u) << what;
       RecordProperty (std::string ("intersecting_pairs_") + test::shapeName (shape) + "_" + std::to_string (seed),

@@ -5,6 +5,7 @@
 
 #include <array>
 #include <cstddef>
+#include <utility>
 #include <vector>
 
 namespace bayesmesh {
@@ -26,6 +27,10 @@ struct MeshReport
 /** Pairs of triangles that share no vertex and cut each other (separating-axis test, boxes swept along x). */
 std::size_t countSelfIntersections (const std::vector<Eigen::Vector3f> &vertices,
                                     const std::vector<std::array<int, 3>> &triangles);
+
+/** The pairs themselves (indices into \a triangles, smaller first, sorted). */
+std::vector<std::pair<std::size_t, std::size_t>> findSelfIntersections (const std::vector<Eigen::Vector3f> &vertices,
+                                                                      const std::vector<std::array<int, 3>> &triangles);
 
 MeshReport checkMesh (const std::vector<Eigen::Vector3f> &vertices, const std::vector<std::array<int, 3>> &triangles);
 
