@@ -829,7 +829,14 @@ class TempFile {
   TempFile& operator=(const TempFile&) = delete;
 
   const std::string& path() const { return path_; }
-  void release() { path_.clear(); }
+  // Renames the finished file over the target; only then is it the target's.
+  void moveTo(const std::string& target)
+  {
+    std::error_code ec;
+    fs::rename(path_, target, ec);
+    if (ec) fail("cannot rename the temporary file: " + ec.message());
+    path_.clear();
+  }
 
  private:
   std::string path_;
@@ -984,10 +991,7 @@ void savePoints(const std::string& path, const pcl::PCLPointCloud2& cloud)
       if (rc != 0) fail("write failed");
       verifyPlyComplete(tmp.path());
     }
-    std::error_code ec;
-    fs::rename(tmp.path(), path, ec);
-    if (ec) fail("cannot rename the temporary file: " + ec.message());
-    tmp.release();
+    tmp.moveTo(path);
   } catch (const Failure& f) {
     throw IoError("cannot write '" + path + "': " + f.what());
   } catch (const std::exception& e) {  // pcl::IOException, bad_alloc, filesystem errors
@@ -1094,10 +1098,7 @@ void saveMesh(const std::string& path, const std::vector<Eigen::Vector3f>& verti
       for (const auto& n : normals) out.text(number(n.x()) + " " + number(n.y()) + " " + number(n.z()) + "\n");
     }
     out.close();
-    std::error_code ec;
-    fs::rename(tmp.path(), path, ec);
-    if (ec) fail("cannot rename the temporary file: " + ec.message());
-    tmp.release();
+    tmp.moveTo(path);
   } catch (const Failure& f) {
     throw IoError("cannot write '" + path + "': " + f.what());
   } catch (const std::exception& e) {
