@@ -255,68 +255,68 @@ CoverMesh meshSphereCover (const std::vector<Eigen::Vector3f> &points, const std
   };
 
   auto cleanup = [&] {
-  for (int pass = 0; pass < 3; ++pass)
-  {
-    // Edges with more than two triangles keep the two best.
-    for (const auto &entry : tris.edges ())
+    for (int pass = 0; pass < 3; ++pass)
     {
-      std::vector<std::size_t> on;
-      for (const auto t : entry.second)
-        if (tris.alive (t))
-          on.push_back (t);
-      if (on.size () <= 2)
-        continue;
-      std::sort (on.begin (), on.end (), [&] (std::size_t s, std::size_t t) { return worse (t, s); });
-      for (std::size_t j = 2; j < on.size (); ++j)
-        tris.kill (on[j]);
-    }
-    // A vertex keeps one fan: of the groups of its triangles connected through edges at the vertex, the
-    // largest (ties: the fairest).
-    for (int v = 0; v < m; ++v)
-    {
-      const std::vector<std::size_t> around = tris.atVertex (v);
-      if (around.size () < 2)
-        continue;
-      std::vector<int> group (around.size (), -1);
-      int groups = 0;
-      for (std::size_t s = 0; s < around.size (); ++s)
+      // Edges with more than two triangles keep the two best.
+      for (const auto &entry : tris.edges ())
       {
-        if (group[s] >= 0)
+        std::vector<std::size_t> on;
+        for (const auto t : entry.second)
+          if (tris.alive (t))
+            on.push_back (t);
+        if (on.size () <= 2)
           continue;
-        std::vector<std::size_t> stack{s};
-        group[s] = groups;
-        while (!stack.empty ())
+        std::sort (on.begin (), on.end (), [&] (std::size_t s, std::size_t t) { return worse (t, s); });
+        for (std::size_t j = 2; j < on.size (); ++j)
+          tris.kill (on[j]);
+      }
+      // A vertex keeps one fan: of the groups of its triangles connected through edges at the vertex, the
+      // largest (ties: the fairest).
+      for (int v = 0; v < m; ++v)
+      {
+        const std::vector<std::size_t> around = tris.atVertex (v);
+        if (around.size () < 2)
+          continue;
+        std::vector<int> group (around.size (), -1);
+        int groups = 0;
+        for (std::size_t s = 0; s < around.size (); ++s)
         {
-          const std::size_t cur = stack.back ();
-          stack.pop_back ();
-          for (std::size_t t = 0; t < around.size (); ++t)
+          if (group[s] >= 0)
+            continue;
+          std::vector<std::size_t> stack{s};
+          group[s] = groups;
+          while (!stack.empty ())
           {
-            if (group[t] >= 0)
-              continue;
-            int shared = 0;
-            for (const int a : tris[around[cur]])
-              for (const int b : tris[around[t]])
-                shared += a == b && a != v;
-            if (shared > 0)
+            const std::size_t cur = stack.back ();
+            stack.pop_back ();
+            for (std::size_t t = 0; t < around.size (); ++t)
             {
-              group[t] = groups;
-              stack.push_back (t);
+              if (group[t] >= 0)
+                continue;
+              int shared = 0;
+              for (const int a : tris[around[cur]])
+                for (const int b : tris[around[t]])
+                  shared += a == b && a != v;
+              if (shared > 0)
+              {
+                group[t] = groups;
+                stack.push_back (t);
+              }
             }
           }
+          ++groups;
         }
-        ++groups;
+        if (groups < 2)
+          continue;
+        std::vector<int> size (groups, 0);
+        for (const int g : group)
+          ++size[g];
+        const int keep = static_cast<int> (std::max_element (size.begin (), size.end ()) - size.begin ());
+        for (std::size_t s = 0; s < around.size (); ++s)
+          if (group[s] != keep)
+            tris.kill (around[s]);
       }
-      if (groups < 2)
-        continue;
-      std::vector<int> size (groups, 0);
-      for (const int g : group)
-        ++size[g];
-      const int keep = static_cast<int> (std::max_element (size.begin (), size.end ()) - size.begin ());
-      for (std::size_t s = 0; s < around.size (); ++s)
-        if (group[s] != keep)
-          tris.kill (around[s]);
     }
-  }
   };
   cleanup ();
 
@@ -324,41 +324,41 @@ CoverMesh meshSphereCover (const std::vector<Eigen::Vector3f> &points, const std
   std::vector<int> component;
   int components = 0;
   auto orient = [&] {
-  component.assign (tris.size (), -1);
-  components = 0;
-  for (std::size_t seed = 0; seed < tris.size (); ++seed)
-  {
-    if (!tris.alive (seed) || component[seed] >= 0)
-      continue;
-    std::queue<std::size_t> queue;
-    queue.push (seed);
-    component[seed] = components;
-    while (!queue.empty ())
+    component.assign (tris.size (), -1);
+    components = 0;
+    for (std::size_t seed = 0; seed < tris.size (); ++seed)
     {
-      const std::size_t t = queue.front ();
-      queue.pop ();
-      for (int e = 0; e < 3; ++e)
+      if (!tris.alive (seed) || component[seed] >= 0)
+        continue;
+      std::queue<std::size_t> queue;
+      queue.push (seed);
+      component[seed] = components;
+      while (!queue.empty ())
       {
-        const int a = tris[t][e], b = tris[t][(e + 1) % 3];
-        for (const auto u : tris.onEdge (a, b))
+        const std::size_t t = queue.front ();
+        queue.pop ();
+        for (int e = 0; e < 3; ++e)
         {
-          if (u == t || component[u] >= 0)
-            continue;
-          // u must run b -> a; if it runs a -> b, flip it.
-          Triangle &tu = tris[u];
-          for (int f = 0; f < 3; ++f)
-            if (tu[f] == a && tu[(f + 1) % 3] == b)
-            {
-              std::swap (tu[1], tu[2]);
-              break;
-            }
-          component[u] = components;
-          queue.push (u);
+          const int a = tris[t][e], b = tris[t][(e + 1) % 3];
+          for (const auto u : tris.onEdge (a, b))
+          {
+            if (u == t || component[u] >= 0)
+              continue;
+            // u must run b -> a; if it runs a -> b, flip it.
+            Triangle &tu = tris[u];
+            for (int f = 0; f < 3; ++f)
+              if (tu[f] == a && tu[(f + 1) % 3] == b)
+              {
+                std::swap (tu[1], tu[2]);
+                break;
+              }
+            component[u] = components;
+            queue.push (u);
+          }
         }
       }
+      ++components;
     }
-    ++components;
-  }
   };
   orient ();
 
@@ -383,123 +383,123 @@ CoverMesh meshSphereCover (const std::vector<Eigen::Vector3f> &points, const std
   orient ();   // again, now that no edge contradicts itself
 
   auto fillHoles = [&] {
-  mesh.holes_left = 0;
-  // Holes: boundary loops, walked against the triangles' direction, filled by ear clipping (fairest ear first).
-  std::unordered_map<int, int> hole_next;  // hole half-edge b -> a for each boundary half-edge a -> b
-  std::unordered_map<int, int> starts;
-  for (std::size_t t = 0; t < tris.size (); ++t)
-  {
-    if (!tris.alive (t))
-      continue;
-    for (int e = 0; e < 3; ++e)
+    mesh.holes_left = 0;
+    // Holes: boundary loops, walked against the triangles' direction, filled by ear clipping (fairest ear first).
+    std::unordered_map<int, int> hole_next;  // hole half-edge b -> a for each boundary half-edge a -> b
+    std::unordered_map<int, int> starts;
+    for (std::size_t t = 0; t < tris.size (); ++t)
     {
-      const int a = tris[t][e], b = tris[t][(e + 1) % 3];
-      if (tris.onEdge (a, b).size () == 1)
+      if (!tris.alive (t))
+        continue;
+      for (int e = 0; e < 3; ++e)
       {
-        hole_next[b] = a;
-        ++starts[b];
+        const int a = tris[t][e], b = tris[t][(e + 1) % 3];
+        if (tris.onEdge (a, b).size () == 1)
+        {
+          hole_next[b] = a;
+          ++starts[b];
+        }
       }
     }
-  }
-  std::unordered_map<int, char> walked;
-  for (const auto &entry : hole_next)
-  {
-    if (walked.count (entry.first))
-      continue;
-    std::vector<int> loop;
-    int v = entry.first;
-    bool simple = true;
-    while (!walked.count (v))
+    std::unordered_map<int, char> walked;
+    for (const auto &entry : hole_next)
     {
-      walked[v] = 1;
-      loop.push_back (v);
-      simple = simple && starts[v] == 1;
-      const auto it = hole_next.find (v);
-      if (it == hole_next.end ())
+      if (walked.count (entry.first))
+        continue;
+      std::vector<int> loop;
+      int v = entry.first;
+      bool simple = true;
+      while (!walked.count (v))
       {
-        simple = false;
-        break;
+        walked[v] = 1;
+        loop.push_back (v);
+        simple = simple && starts[v] == 1;
+        const auto it = hole_next.find (v);
+        if (it == hole_next.end ())
+        {
+          simple = false;
+          break;
+        }
+        v = it->second;
       }
-      v = it->second;
-    }
-    simple = simple && v == loop.front () && loop.size () >= 3;
-    if (!simple || static_cast<int> (loop.size ()) > o.max_hole_edges)
-    {
-      ++mesh.holes_left;
-      continue;
-    }
-    // A hole or the border of an open surface? Walked this way, a hole's loop turns with the surface's normal
-    // (its filling faces the way its neighbours do); the outer border of an open patch turns against it, and
-    // filling it would fold a second sheet over the patch.
-    Eigen::Vector3f turn = Eigen::Vector3f::Zero (), facing = Eigen::Vector3f::Zero ();
-    for (std::size_t i = 0; i < loop.size (); ++i)
-    {
-      const int a = loop[i], b = loop[(i + 1) % loop.size ()];
-      turn += vertex[a].cross (vertex[b]);
-      for (const auto t : tris.onEdge (a, b))
-        facing += areaNormal (tris[t], vertex);
-    }
-    if (loop.size () > kAlwaysHoleEdges && turn.dot (facing) <= 0.0f)
-    {
-      ++mesh.holes_left;
-      continue;
-    }
-    // Ear clipping in the loop's plane (normal: the facing of its neighbours): an ear must be convex there and
-    // hold no other loop vertex, or its triangle would cut the others; the fairest (18) such ear goes first.
-    // Where none is left the fairest ear that only keeps the mesh manifold is taken.
-    const Eigen::Vector3f plane_n = facing.normalized ();
-    const Eigen::Vector3f axis_u = plane_n.unitOrthogonal (), axis_v = plane_n.cross (axis_u);
-    auto flat = [&] (int v) { return Eigen::Vector2f (axis_u.dot (vertex[v]), axis_v.dot (vertex[v])); };
-    auto cross2 = [] (const Eigen::Vector2f &a, const Eigen::Vector2f &b) { return a.x () * b.y () - a.y () * b.x (); };
-    while (loop.size () > 3)
-    {
-      std::size_t best = loop.size (), fallback = loop.size ();
-      float best_fair = std::numeric_limits<float>::infinity (), fallback_fair = best_fair;
+      simple = simple && v == loop.front () && loop.size () >= 3;
+      if (!simple || static_cast<int> (loop.size ()) > o.max_hole_edges)
+      {
+        ++mesh.holes_left;
+        continue;
+      }
+      // A hole or the border of an open surface? Walked this way, a hole's loop turns with the surface's normal
+      // (its filling faces the way its neighbours do); the outer border of an open patch turns against it, and
+      // filling it would fold a second sheet over the patch.
+      Eigen::Vector3f turn = Eigen::Vector3f::Zero (), facing = Eigen::Vector3f::Zero ();
       for (std::size_t i = 0; i < loop.size (); ++i)
       {
-        const int prev = loop[(i + loop.size () - 1) % loop.size ()], next = loop[(i + 1) % loop.size ()];
-        if (!tris.onEdge (prev, next).empty () || degenerate ({prev, loop[i], next}))
-          continue;  // an existing diagonal would become non-manifold; a flat ear is no face
-        const float f = fairness ({prev, loop[i], next}, vertex);
-        if (f < fallback_fair)
-        {
-          fallback_fair = f;
-          fallback = i;
-        }
-        const Eigen::Vector2f a = flat (prev), b = flat (loop[i]), c = flat (next);
-        if (cross2 (b - a, c - b) <= 0.0f)
-          continue;  // reflex in the plane
-        bool empty = true;
-        for (std::size_t j = 0; j < loop.size () && empty; ++j)
-        {
-          const int w = loop[j];
-          if (w == prev || w == loop[i] || w == next)
-            continue;
-          const Eigen::Vector2f p = flat (w);
-          empty = !(cross2 (b - a, p - a) > 0.0f && cross2 (c - b, p - b) > 0.0f && cross2 (a - c, p - c) > 0.0f);
-        }
-        if (empty && f < best_fair)
-        {
-          best_fair = f;
-          best = i;
-        }
+        const int a = loop[i], b = loop[(i + 1) % loop.size ()];
+        turn += vertex[a].cross (vertex[b]);
+        for (const auto t : tris.onEdge (a, b))
+          facing += areaNormal (tris[t], vertex);
       }
-      if (best == loop.size ())
-        best = fallback;
-      if (best == loop.size ())
-        break;
-      const int prev = loop[(best + loop.size () - 1) % loop.size ()], next = loop[(best + 1) % loop.size ()];
-      tris.add ({prev, loop[best], next});
-      loop.erase (loop.begin () + static_cast<std::ptrdiff_t> (best));
+      if (loop.size () > kAlwaysHoleEdges && turn.dot (facing) <= 0.0f)
+      {
+        ++mesh.holes_left;
+        continue;
+      }
+      // Ear clipping in the loop's plane (normal: the facing of its neighbours): an ear must be convex there and
+      // hold no other loop vertex, or its triangle would cut the others; the fairest (18) such ear goes first.
+      // Where none is left the fairest ear that only keeps the mesh manifold is taken.
+      const Eigen::Vector3f plane_n = facing.normalized ();
+      const Eigen::Vector3f axis_u = plane_n.unitOrthogonal (), axis_v = plane_n.cross (axis_u);
+      auto flat = [&] (int v) { return Eigen::Vector2f (axis_u.dot (vertex[v]), axis_v.dot (vertex[v])); };
+      auto cross2 = [] (const Eigen::Vector2f &a, const Eigen::Vector2f &b) { return a.x () * b.y () - a.y () * b.x (); };
+      while (loop.size () > 3)
+      {
+        std::size_t best = loop.size (), fallback = loop.size ();
+        float best_fair = std::numeric_limits<float>::infinity (), fallback_fair = best_fair;
+        for (std::size_t i = 0; i < loop.size (); ++i)
+        {
+          const int prev = loop[(i + loop.size () - 1) % loop.size ()], next = loop[(i + 1) % loop.size ()];
+          if (!tris.onEdge (prev, next).empty () || degenerate ({prev, loop[i], next}))
+            continue;  // an existing diagonal would become non-manifold; a flat ear is no face
+          const float f = fairness ({prev, loop[i], next}, vertex);
+          if (f < fallback_fair)
+          {
+            fallback_fair = f;
+            fallback = i;
+          }
+          const Eigen::Vector2f a = flat (prev), b = flat (loop[i]), c = flat (next);
+          if (cross2 (b - a, c - b) <= 0.0f)
+            continue;  // reflex in the plane
+          bool empty = true;
+          for (std::size_t j = 0; j < loop.size () && empty; ++j)
+          {
+            const int w = loop[j];
+            if (w == prev || w == loop[i] || w == next)
+              continue;
+            const Eigen::Vector2f p = flat (w);
+            empty = !(cross2 (b - a, p - a) > 0.0f && cross2 (c - b, p - b) > 0.0f && cross2 (a - c, p - c) > 0.0f);
+          }
+          if (empty && f < best_fair)
+          {
+            best_fair = f;
+            best = i;
+          }
+        }
+        if (best == loop.size ())
+          best = fallback;
+        if (best == loop.size ())
+          break;
+        const int prev = loop[(best + loop.size () - 1) % loop.size ()], next = loop[(best + 1) % loop.size ()];
+        tris.add ({prev, loop[best], next});
+        loop.erase (loop.begin () + static_cast<std::ptrdiff_t> (best));
+      }
+      if (loop.size () == 3)
+      {
+        tris.add ({loop[0], loop[1], loop[2]});
+        ++mesh.holes_filled;
+      }
+      else
+        ++mesh.holes_left;
     }
-    if (loop.size () == 3)
-    {
-      tris.add ({loop[0], loop[1], loop[2]});
-      ++mesh.holes_filled;
-    }
-    else
-      ++mesh.holes_left;
-  }
   };
   fillHoles ();
   const std::size_t holes_found = mesh.holes_filled;  // refills below mend, they find no new holes

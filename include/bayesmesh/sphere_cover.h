@@ -4,6 +4,7 @@
 
 #include <Eigen/Core>
 
+#include <array>
 #include <cstddef>
 #include <vector>
 
@@ -38,7 +39,6 @@ std::vector<CoverSphere> coverBySpheres (const std::vector<Eigen::Vector3f> &poi
 
 }  // namespace bayesmesh
 
-#include <array>
 
 namespace bayesmesh {
 
