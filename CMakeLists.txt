@@ -32,6 +32,7 @@ add_library(bayesmesh
   src/sphere_cover_mesh.cpp
   src/mesh_checks.cpp
   src/sphere_cover_mesher.cpp
+  src/pipeline.cpp
 )
 add_library(bayesmesh::bayesmesh ALIAS bayesmesh)
 target_include_directories(bayesmesh PUBLIC

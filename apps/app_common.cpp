@@ -216,6 +216,13 @@ void progress (const std::string &stage, const std::string &message, const Stopw
   std::fprintf (stderr, "[%s] %s (%.1f s)\n", stage.c_str (), message.c_str (), since.seconds ());
 }
 
+std::string text (double value)
+{
+  char out[32];
+  std::snprintf (out, sizeof out, "%g", value);
+  return out;
+}
+
 std::string formatBytes (double bytes)
 {
   char text[32];

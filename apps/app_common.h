@@ -97,6 +97,9 @@ MeshResult meshAndWrite (const pcl::PointCloud<PointWeighted>::ConstPtr &cloud, 
 /** Prints "[stage] message" progress lines on stderr, with the elapsed time. */
 void progress (const std::string &stage, const std::string &message, const Stopwatch &since);
 
+/** A default value as -h prints it: "0.002", "0.5". */
+std::string text (double value);
+
 /** "12.3 MB" */
 std::string formatBytes (double bytes);
 

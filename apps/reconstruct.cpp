@@ -1,73 +1,114 @@
-// bayesmesh_reconstruct: the whole chain on raw scans: density filter, Bayesian shrinking, final filter,
-// sphere-cover meshing.
+// bayesmesh_reconstruct: the whole chain on raw scans (bayesmesh::Pipeline): density filter, Bayesian
+// shrinking, final filter, sphere-cover meshing.
 #include "app_common.h"
 
-#include <bayesmesh/bayesian_shrink.h>
+#include <bayesmesh/pipeline.h>
 #include <bayesmesh/point_io.h>
 
 #include <cstdio>
+#include <filesystem>
 
 using namespace bayesmesh;
 
 int main (int argc, char **argv)
 {
+  const PipelineParameters defaults;
   const std::vector<app::Option> options = {
-      {"-tolerance", "T", "mesh error tolerance, times the bounding-box diagonal", "0.002"},
-      {"-max_hole", "H", "fill holes of at most H boundary edges (open borders never)", "200"},
-      {"-epsilon", "E", "shrink: ratio of the manifold term (10)", "0.5"},
+      {"-conf", "FILE", "also merge the range scans a Stanford .conf lists, aligned by it", "none"},
+      {"-tolerance", "T", "mesh error tolerance, times the bounding-box diagonal", app::text (defaults.tolerance)},
+      {"-max_hole", "H", "fill holes of at most H boundary edges (open borders never)",
+       std::to_string (defaults.max_hole_edges)},
+      {"-epsilon", "E", "shrink: ratio of the manifold term (10)", app::text (defaults.epsilon)},
+      {"-iterations", "N", "shrink: iteration cap", std::to_string (defaults.max_iterations)},
+      {"-k", "K", "shrink: neighbours in its graph", std::to_string (defaults.shrink_neighbours)},
+      {"-ratio", "R", "density filters: threshold, times the mean density", app::text (defaults.filter_ratio)},
+      {"-save_stages", "DIR", "write each stage's cloud there as PCD (1_filter_kept, 1_filter_removed, "
+                              "2_weights, 3_shrunk) for pcl_viewer", "none"},
       {"-threads", "N", "OpenMP threads, 0 = all cores", "0"},
   };
   return app::run ([&] {
     const app::Arguments args (argc, argv, options);
-    if (args.help () || args.positional ().size () < 2)
+    const std::vector<std::string> &files = args.positional ();
+    const bool has_conf = args.has ("-conf");
+    if (args.help () || files.size () < (has_conf ? 1u : 2u))
     {
       app::printUsage ("bayesmesh_reconstruct", "IN... OUT.{ply,obj,vtk,stl} [options]",
                        "Reconstructs a manifold triangle mesh from raw, noisy, unoriented scans (the inputs are "
-                       "merged; a Stanford .conf brings its scans into one frame): density filter, Bayesian "
-                       "shrinking, final filter and sphere-cover meshing, all with automatic parameters.",
+                       "merged; a Stanford .conf, as an input or with -conf, brings its scans into one frame): "
+                       "density filter, Bayesian shrinking, final filter and sphere-cover meshing, all with "
+                       "automatic parameters. Progress on stderr; exit code 0 only when a mesh was written.",
                        options);
       return args.help () ? 0 : 1;
     }
-    const std::vector<std::string> &files = args.positional ();
     const std::string out = files.back ();
     checkWritable (out, {"ply", "obj", "vtk", "stl"});
-    const int threads = args.integer ("-threads", 0);
-    const double tolerance = args.number ("-tolerance", 0.002);
-    if (!(tolerance > 0.0))
+    const std::string stages_dir = args.text ("-save_stages", "");
+    const char *stage_files[] = {"1_filter_kept.pcd", "1_filter_removed.pcd", "2_weights.pcd", "3_shrunk.pcd"};
+    if (!stages_dir.empty ())
+    {
+      std::error_code ec;
+      std::filesystem::create_directories (stages_dir, ec);
+      for (const char *name : stage_files)
+        checkWritable ((std::filesystem::path (stages_dir) / name).string (), {"pcd"});
+    }
+
+    Pipeline pipeline;
+    PipelineParameters &p = pipeline.parameters ();
+    p.tolerance = args.number ("-tolerance", p.tolerance);
+    p.max_hole_edges = args.integer ("-max_hole", p.max_hole_edges);
+    p.epsilon = args.number ("-epsilon", p.epsilon);
+    p.max_iterations = args.integer ("-iterations", p.max_iterations);
+    p.shrink_neighbours = args.integer ("-k", p.shrink_neighbours);
+    p.filter_ratio = args.number ("-ratio", p.filter_ratio);
+    p.threads = args.integer ("-threads", 0);
+    if (!(p.tolerance > 0.0))
       throw std::runtime_error ("-tolerance must be positive");
+    if (p.max_iterations < 1 || p.shrink_neighbours < 3)
+      throw std::runtime_error ("-iterations must be at least 1 and -k at least 3");
+    if (!(p.filter_ratio >= 0.0))
+      throw std::runtime_error ("-ratio must not be negative");
 
     app::Stopwatch total;
     auto cloud = std::make_shared<pcl::PointCloud<pcl::PointXYZ>> ();
     for (std::size_t i = 0; i + 1 < files.size (); ++i)
       *cloud += *loadPoints (files[i]);
+    if (has_conf)
+    {
+      const std::string conf = args.text ("-conf", "");
+      if (std::filesystem::path (conf).extension () != ".conf")
+        throw std::runtime_error ("-conf: '" + conf + "' is not a .conf file");
+      *cloud += *loadPoints (conf);
+    }
     app::progress ("load", std::to_string (cloud->size ()) + " points", total);
 
-    const app::FilteredCloud filtered = app::filterOutliers (cloud, threads);
-    app::progress ("1/3 density filter", "removed " + std::to_string (filtered.removed) + ", sigma " +
-                                             std::to_string (filtered.sigma), total);
+    const char *stage_names[] = {"1/3 density filter", "2/3 shrink", "3/3 mesh"};
+    pipeline.setProgressCallback ([&] (Pipeline::Stage stage, double fraction, const std::string &message) {
+      char head[64];
+      std::snprintf (head, sizeof head, "%s %3.0f%%", stage_names[static_cast<int> (stage)], 100.0 * fraction);
+      app::progress (head, message, total);
+    });
+    pipeline.setKeepStages (!stages_dir.empty ());
+    const TriangleMeshData mesh = pipeline.reconstruct (cloud);
+    if (!stages_dir.empty ())
+    {
+      const Pipeline::WeightedCloud::Ptr clouds[] = {pipeline.getFilteredCloud (), pipeline.getRemovedCloud (),
+                                                     pipeline.getWeightedCloud (), pipeline.getShrunkCloud ()};
+      for (int s = 0; s < 4; ++s)
+        if (clouds[s] && !clouds[s]->empty ())
+          savePoints ((std::filesystem::path (stages_dir) / stage_files[s]).string (), *clouds[s]);
+    }
+    saveMesh (out, mesh.vertices, mesh.normals, mesh.triangles);
 
-    BayesianShrink<pcl::PointXYZ> shrink;
-    shrink.setEpsilon (args.number ("-epsilon", 0.5));
-    shrink.setNumberOfThreads (threads);
-    shrink.setDensities (filtered.densities, filtered.sigma);
-    shrink.setInputCloud (filtered.cloud);
-    auto shrunk = std::make_shared<pcl::PointCloud<PointWeighted>> ();
-    shrink.process (*shrunk);
-    app::progress ("2/3 shrink", std::to_string (shrink.getIterations ()) + " iterations" +
-                                     (shrink.hasConverged () ? "" : " (NOT converged)") + ", final filter removed " +
-                                     std::to_string (shrink.getRemovedIndices ().size ()), total);
-    if (shrunk->size () < 3)
-      throw std::runtime_error ("fewer than 3 points left after filtering: nothing to mesh");
-
-    const app::MeshResult m = app::meshAndWrite (shrunk, tolerance, args.integer ("-max_hole", 200), out);
-    const MeshReport &r = m.report;
-    app::progress ("3/3 mesh", std::to_string (m.spheres) + " spheres, " + std::to_string (r.triangles) +
-                                   " triangles, " + std::to_string (m.holes_filled) + " holes filled, " +
-                                   std::to_string (m.holes_left) + " left open", total);
-    std::printf ("%zu points -> %zu vertices, %zu triangles (%zu boundary edges, %zu non-manifold edges, "
-                 "%zu components, Euler %ld) in %.3f s; wrote %s\n",
-                 cloud->size (), r.vertices, r.triangles, r.boundary_edges, r.non_manifold_edges, r.components,
-                 r.euler, total.seconds (), out.c_str ());
+    const PipelineReport &r = pipeline.getReport ();
+    std::printf ("%zu points -> %zu after the filter -> %zu shrunk (%d iterations%s) -> %zu vertices, %zu triangles\n"
+                 "mesh: %zu boundary edges, %zu non-manifold edges, %zu components, Euler %ld, %zu holes filled, "
+                 "%zu left open\n"
+                 "time: filter %.2f s, shrink %.2f s, mesh %.2f s, total %.2f s; peak memory %s; wrote %s\n",
+                 r.input_points, r.filtered_points, r.shrunk_points, r.iterations,
+                 r.converged ? "" : ", not converged", r.mesh.vertices, r.mesh.triangles, r.mesh.boundary_edges,
+                 r.mesh.non_manifold_edges, r.mesh.components, r.mesh.euler, r.holes_filled, r.holes_left,
+                 r.filter_seconds, r.shrink_seconds, r.mesh_seconds, total.seconds (),
+                 app::formatBytes (app::peakMemoryBytes ()).c_str (), out.c_str ());
     return 0;
   });
 }

@@ -198,6 +198,8 @@ void shrinkPoints (ShrinkState &state, const std::vector<float> &densities, doub
     x.swap (next);
     state.iterations = it + 1;
     state.last_displacement = max_move;
+    if (o.on_iteration)
+      o.on_iteration (it + 1, max_move / sigma);
     if (max_move < stop)
     {
       state.converged = true;

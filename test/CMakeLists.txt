@@ -14,6 +14,7 @@ bayesmesh_add_test(test_curvature_weight_estimation)
 bayesmesh_add_test(test_bayesian_shrink)
 bayesmesh_add_test(test_sphere_cover)
 bayesmesh_add_test(test_sphere_cover_mesher)
+bayesmesh_add_test(test_pipeline)
 
 # find_package(bayesmesh) from an install tree, as a downstream app does.
 add_test(NAME downstream_package

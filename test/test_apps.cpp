@@ -159,3 +159,40 @@ TEST_F (Apps, RunOnAGridAndOnDegenerateClouds)
       fs::remove (out);
     }
 }
+
+TEST_F (Apps, ReconstructSavesStagesAndReadsConf)
+{
+  // Two halves of the grid, the second stored shifted by +1 in x and brought back by its .conf line
+  // (p' = R^T p + t with the identity rotation).
+  std::string left, right;
+  for (int i = 0; i < 60; ++i)
+    for (int j = 0; j < 60; ++j)
+    {
+      const std::string yz = " " + std::to_string (j * 0.01) + " " + std::to_string (0.0005 * ((i * 7 + j * 13) % 5));
+      (i < 30 ? left : right) += std::to_string (i * 0.01 + (i < 30 ? 0.0 : 1.0)) + yz + "\n";
+    }
+  write ("left.xyz", left);
+  write ("right.xyz", right);
+  const std::string conf = write ("scans.conf", "camera 0 0 0 0 0 0 1\nbmesh left.xyz 0 0 0 0 0 0 1\n"
+                                                "bmesh right.xyz -1 0 0 0 0 0 1\n");
+  const std::string out = path ("mesh.obj"), stages = path ("stages");
+  const Result r = run ("bayesmesh_reconstruct", "-conf " + conf + " " + out + " -save_stages " + stages);
+  ASSERT_EQ (r.code, 0) << r.output;
+  EXPECT_NE (r.output.find ("3600 points"), std::string::npos) << r.output;  // both scans merged
+  EXPECT_NE (r.output.find ("100%"), std::string::npos) << "progress in percent";
+  EXPECT_TRUE (fs::exists (out));
+  for (const char *name : {"1_filter_kept.pcd", "2_weights.pcd", "3_shrunk.pcd"})
+  {
+    std::ifstream in (fs::path (stages) / name);
+    std::string header;
+    std::getline (in, header);
+    EXPECT_EQ (header.rfind ("# .PCD", 0), 0u) << name;
+  }
+
+  // A stage directory that cannot be made, or a -conf that is not one: an error before the work, no mesh.
+  fs::remove (out);
+  const std::string blocker = write ("file", "x");
+  EXPECT_EQ (run ("bayesmesh_reconstruct", grid ("in.xyz") + " " + out + " -save_stages " + blocker).code, 1);
+  EXPECT_EQ (run ("bayesmesh_reconstruct", "-conf " + grid ("g.xyz") + " " + out).code, 1);
+  EXPECT_FALSE (fs::exists (out));
+}

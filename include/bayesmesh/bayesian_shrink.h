@@ -53,6 +53,8 @@ public:
   /** Run the density filter on the shrunk points (default true). */
   void setFinalFilter (bool enabled) { final_filter_ = enabled; }
   void setNumberOfThreads (int threads) { options_.threads = threads; }
+  /** Called after every iteration with its number (from 1) and its largest move over sigma (progress). */
+  void setIterationCallback (const std::function<void (int, double)> &callback) { options_.on_iteration = callback; }
 
   /** Densities Ds (1), one per point of the input cloud, and their window width sigma. */
   void setDensities (const std::vector<float> &densities, double sigma)

@@ -6,6 +6,7 @@
 
 #include <chrono>
 #include <cstddef>
+#include <functional>
 #include <vector>
 
 namespace bayesmesh {
@@ -20,6 +21,8 @@ struct ShrinkOptions
   int full_steps = 4;           // iterations at full step length; later ones take a quarter of the last
   bool final_filter = true;     // the density filter again on the shrunk points, for the detached outliers
   int threads = 0;
+  // Called after every iteration with its number (from 1) and its largest move over sigma: progress for apps.
+  std::function<void (int iteration, double largest_move_over_sigma)> on_iteration;
 };
 
 struct ShrinkState

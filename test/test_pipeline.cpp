@@ -1,0 +1,119 @@
+// bayesmesh::Pipeline: the whole chain in one call on a synthetic shape with a known surface.
+#include <bayesmesh/pipeline.h>
+
+#include <synthetic_shapes.h>
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+
+using namespace bayesmesh;
+using bayesmesh::test::Shape;
+
+namespace {
+
+test::SampledCloud torus (std::size_t n, std::uint64_t seed)
+{
+  test::SampleOptions o;
+  o.shape = Shape::Torus;
+  o.num_points = n;
+  o.noise = 0.005;
+  o.outlier_fraction = 0.05;
+  o.seed = seed;
+  return test::sampleShape (o);
+}
+
+}  // namespace
+
+TEST (Pipeline, ClosedTorusWithConsistentReport)
+{
+  const auto s = torus (60000, 2);
+  const pcl::PointCloud<pcl::PointXYZ> before = *s.cloud;
+  Pipeline pipeline;
+  std::vector<Pipeline::Stage> stages;
+  bool fractions_in_range = true;
+  pipeline.setProgressCallback ([&] (Pipeline::Stage stage, double fraction, const std::string &) {
+    stages.push_back (stage);
+    fractions_in_range = fractions_in_range && fraction >= 0.0 && fraction <= 1.0;
+  });
+  const TriangleMeshData mesh = pipeline.reconstruct (s.cloud);
+  const PipelineReport &r = pipeline.getReport ();
+
+  // The input is untouched.
+  ASSERT_EQ (s.cloud->size (), before.size ());
+  for (std::size_t i = 0; i < before.size (); ++i)
+    ASSERT_EQ ((*s.cloud)[i].getVector3fMap (), before[i].getVector3fMap ());
+
+  // A closed genus-1 manifold whose vertices lie on the true torus.
+  EXPECT_EQ (r.mesh.non_manifold_edges, 0u);
+  EXPECT_EQ (r.mesh.boundary_edges, 0u);
+  EXPECT_EQ (r.mesh.inconsistent_edges, 0u);
+  EXPECT_EQ (r.mesh.components, 1u);
+  EXPECT_EQ (r.mesh.euler, 0);
+  EXPECT_EQ (r.mesh.triangles, mesh.triangles.size ());
+  const double diagonal = test::diagonal (Shape::Torus);
+  double worst = 0.0;
+  for (const auto &v : mesh.vertices)
+    worst = std::max (worst, test::distanceToSurface (Shape::Torus, v.cast<double> ()) / diagonal);
+  EXPECT_LT (worst, 0.01);
+
+  // The report adds up: the 5 % outliers go in the first filter, few surface points later.
+  EXPECT_EQ (r.input_points, before.size ());
+  EXPECT_LT (r.filtered_points, r.input_points);
+  EXPECT_GT (r.filtered_points, 0.93 * r.input_points);
+  EXPECT_LE (r.shrunk_points, r.filtered_points);
+  EXPECT_TRUE (r.converged);
+  EXPECT_GT (r.sigma, 0.0);
+  EXPECT_GE (r.total_seconds, r.filter_seconds + r.shrink_seconds + r.mesh_seconds - 1e-6);
+  EXPECT_TRUE (fractions_in_range);
+  ASSERT_FALSE (stages.empty ());
+  EXPECT_EQ (stages.front (), Pipeline::Stage::Filter);
+  EXPECT_EQ (stages.back (), Pipeline::Stage::Mesh);
+  EXPECT_TRUE (std::is_sorted (stages.begin (), stages.end ()));
+  // Stages are not kept unless asked.
+  EXPECT_FALSE (pipeline.getFilteredCloud ());
+  EXPECT_FALSE (pipeline.getShrunkCloud ());
+
+  // The PolygonMesh overload gives the same mesh.
+  pcl::PolygonMesh polygon_mesh;
+  pipeline.reconstruct (s.cloud, polygon_mesh);
+  EXPECT_EQ (polygon_mesh.polygons.size (), mesh.triangles.size ());
+  EXPECT_EQ (static_cast<std::size_t> (polygon_mesh.cloud.width) * polygon_mesh.cloud.height, mesh.vertices.size ());
+}
+
+TEST (Pipeline, KeptStagesPartitionTheInput)
+{
+  const auto s = torus (30000, 5);
+  Pipeline pipeline;
+  pipeline.setKeepStages (true);
+  pipeline.reconstruct (s.cloud);
+  const PipelineReport &r = pipeline.getReport ();
+  ASSERT_TRUE (pipeline.getFilteredCloud () && pipeline.getRemovedCloud ());
+  EXPECT_EQ (pipeline.getFilteredCloud ()->size (), r.filtered_points);
+  EXPECT_EQ (pipeline.getFilteredCloud ()->size () + pipeline.getRemovedCloud ()->size (), s.cloud->size ());
+  ASSERT_TRUE (pipeline.getWeightedCloud () && pipeline.getShrunkCloud ());
+  EXPECT_EQ (pipeline.getWeightedCloud ()->size (), r.filtered_points);
+  EXPECT_EQ (pipeline.getShrunkCloud ()->size (), r.shrunk_points);
+  // The removed points are the sparse ones: every kept density is above every removed one's threshold share.
+  float lowest_kept = 1e30f, highest_removed = 0.0f;
+  for (const auto &p : *pipeline.getFilteredCloud ())
+    lowest_kept = std::min (lowest_kept, p.density);
+  for (const auto &p : *pipeline.getRemovedCloud ())
+    highest_removed = std::max (highest_removed, p.density);
+  EXPECT_LT (highest_removed, lowest_kept);
+  // Most removed points are the sampled outliers.
+  std::size_t outliers = 0;
+  for (const bool o : s.is_outlier)
+    outliers += o;
+  EXPECT_GT (pipeline.getRemovedCloud ()->size (), outliers / 2);
+}
+
+TEST (Pipeline, RejectsWhatCannotBeMeshed)
+{
+  Pipeline pipeline;
+  EXPECT_THROW (pipeline.reconstruct (std::make_shared<pcl::PointCloud<pcl::PointXYZ>> ()), std::runtime_error);
+  auto two = std::make_shared<pcl::PointCloud<pcl::PointXYZ>> ();
+  two->push_back ({0.0f, 0.0f, 0.0f});
+  two->push_back ({1.0f, 0.0f, 0.0f});
+  EXPECT_THROW (pipeline.reconstruct (two), std::runtime_error);
+}
