@@ -14,3 +14,10 @@ bayesmesh_add_app(bayesmesh_shrink shrink.cpp)
 bayesmesh_add_app(bayesmesh_mesh mesh.cpp)
 bayesmesh_add_app(bayesmesh_reconstruct reconstruct.cpp)
 bayesmesh_add_app(bayesmesh_benchmark benchmark.cpp bayesmesh_synthetic)
+
+# A software renderer (render_image.h says why not VTK's): only the PNG writer comes from VTK.
+if(NOT TARGET VTK::IOImage)
+  find_package(VTK REQUIRED COMPONENTS IOImage)
+endif()
+bayesmesh_add_app(bayesmesh_render render.cpp VTK::IOImage)
+target_sources(bayesmesh_render PRIVATE render_image.cpp)

@@ -6,6 +6,8 @@
 // header must be fully checked anyway, so reading the three columns ourselves is the simpler robust option.
 // Writing goes to a temp file renamed over the target. PLY uses PCL's writer and then checks the result; binary
 // PCD uses PCL's header and our own checked stdio writes (see writePcdBinary).
+// Meshes (loadMesh) go through the same PLY and OFF readers: a Receiver takes the vertices and, when it wants
+// them, the faces; OBJ, STL and legacy VTK have mesh-only readers next to them.
 
 #include "bayesmesh/point_io.h"
 
@@ -25,6 +27,7 @@
 #include <limits>
 #include <sstream>
 #include <string_view>
+#include <unordered_map>
 
 #include <Eigen/Geometry>
 
@@ -91,6 +94,20 @@ std::string readWholeFile(const std::string& path)
   const bool bad = std::ferror(f) != 0;
   std::fclose(f);
   if (bad) fail("read error");
+  return data;
+}
+
+// The whole of an input file that must be a non-empty regular file.
+std::string readInputFile(const std::string& path)
+{
+  std::error_code ec;
+  const fs::file_status st = fs::status(path, ec);
+  if (st.type() == fs::file_type::none) fail(ec.message());
+  if (!fs::exists(st)) fail("no such file");
+  if (fs::is_directory(st)) fail("is a directory");
+  if (!fs::is_regular_file(st)) fail("not a regular file");
+  std::string data = readWholeFile(path);
+  if (data.empty()) fail("file is empty");
   return data;
 }
 
@@ -175,11 +192,28 @@ std::string_view stripBom(std::string_view text)
 // ---------------------------------------------------------------------------------------------------------
 // Output
 
-class Collector {
- public:
-  void reserve(std::uint64_t n) { cloud_->points.reserve(static_cast<std::size_t>(n)); }
+// Converting an out-of-range double to float is undefined behaviour; such a value is not a usable point.
+float toFloat(double v)
+{
+  return std::abs(v) <= std::numeric_limits<float>::max() ? static_cast<float>(v) : std::numeric_limits<float>::quiet_NaN();
+}
 
-  void add(double x, double y, double z)
+// What a reader found: the vertices, and for loadMesh also the faces (polygons of 0-based vertex indices).
+class Receiver {
+ public:
+  virtual ~Receiver() = default;
+  virtual void reserve(std::uint64_t n) = 0;
+  virtual void add(double x, double y, double z) = 0;
+  virtual bool wantsFaces() const { return false; }
+  virtual void reserveFaces(std::uint64_t) {}
+  virtual void face(const std::vector<std::int64_t>&) {}
+};
+
+class Collector : public Receiver {
+ public:
+  void reserve(std::uint64_t n) override { cloud_->points.reserve(static_cast<std::size_t>(n)); }
+
+  void add(double x, double y, double z) override
   {
     ++seen_;
     const float fx = toFloat(x), fy = toFloat(y), fz = toFloat(z);
@@ -197,13 +231,6 @@ class Collector {
   }
 
  private:
-  // Converting an out-of-range double to float is undefined behaviour; such a value is not a usable point.
-  static float toFloat(double v)
-  {
-    return std::abs(v) <= std::numeric_limits<float>::max() ? static_cast<float>(v)
-                                                            : std::numeric_limits<float>::quiet_NaN();
-  }
-
   pcl::PointCloud<pcl::PointXYZ>::Ptr cloud_{new pcl::PointCloud<pcl::PointXYZ>};
   std::uint64_t seen_ = 0;
 };
@@ -214,10 +241,53 @@ std::uint64_t plausibleCount(std::uint64_t declared, std::size_t bytes_left, std
   return std::min<std::uint64_t>(declared, bytes_left / std::max<std::size_t>(min_bytes_per_point, 1));
 }
 
+// loadMesh's receiver. Every vertex is kept (the faces index them), so a non-finite one is an error. Faces are
+// fan-triangulated; faces of fewer than three vertices (points, lines) are skipped. Indices are checked at the
+// end, as a PLY file may store its faces before its vertices.
+class MeshCollector : public Receiver {
+ public:
+  void reserve(std::uint64_t n) override { mesh_.vertices.reserve(static_cast<std::size_t>(n)); }
+  void add(double x, double y, double z) override
+  {
+    const Eigen::Vector3f v(toFloat(x), toFloat(y), toFloat(z));
+    if (!v.allFinite())
+      fail("vertex " + std::to_string(mesh_.vertices.size()) + " is not finite (NaN, infinite or beyond float range)");
+    mesh_.vertices.push_back(v);
+  }
+  bool wantsFaces() const override { return true; }
+  void reserveFaces(std::uint64_t n) override { mesh_.triangles.reserve(static_cast<std::size_t>(n)); }
+  void face(const std::vector<std::int64_t>& polygon) override
+  {
+    ++faces_;
+    for (const std::int64_t v : polygon)
+      if (v < 0 || v > std::numeric_limits<int>::max())
+        fail("face " + std::to_string(faces_ - 1) + " names vertex " + std::to_string(v) + ", which is out of range");
+    for (std::size_t k = 2; k < polygon.size(); ++k)
+      mesh_.triangles.push_back({static_cast<int>(polygon[0]), static_cast<int>(polygon[k - 1]), static_cast<int>(polygon[k])});
+  }
+  std::size_t vertexCount() const { return mesh_.vertices.size(); }
+
+  TriangleMesh finish()
+  {
+    if (mesh_.triangles.empty())
+      fail(faces_ == 0 ? "contains no triangle (no faces)" : "contains no triangle (every face has fewer than 3 vertices)");
+    const auto n = static_cast<int>(std::min<std::size_t>(mesh_.vertices.size(), std::numeric_limits<int>::max()));
+    for (const auto& t : mesh_.triangles)
+      for (const int v : t)
+        if (v >= n)
+          fail("a face names vertex " + std::to_string(v) + ", but there are only " + std::to_string(n) + " vertices");
+    return std::move(mesh_);
+  }
+
+ private:
+  TriangleMesh mesh_;
+  std::uint64_t faces_ = 0;
+};
+
 // ---------------------------------------------------------------------------------------------------------
 // .xyz / .txt
 
-void readXyz(std::string_view text, Collector& out)
+void readXyz(std::string_view text, Receiver& out)
 {
   LineReader lines(stripBom(text));
   std::string_view line;
@@ -251,10 +321,10 @@ std::vector<std::string_view> withoutComment(std::vector<std::string_view> token
   return tokens;
 }
 
-void readOff(std::string_view text, Collector& out)
+// Reads the keyword line and returns the count tokens (vertices, faces, edges), which usually have their own line
+// but may follow the keyword; `line` is left at the line that held them.
+std::vector<std::string_view> readOffCounts(LineReader& lines, std::string_view& line)
 {
-  LineReader lines(stripBom(text));
-  std::string_view line;
   if (!lines.next(line)) fail("not an OFF file");
   const auto header = withoutComment(splitBlanks(line));
   if (header.empty() || !isOffKeyword(header[0])) fail("not an OFF file (first line is '" + printable(line) + "')");
@@ -266,6 +336,14 @@ void readOff(std::string_view text, Collector& out)
     if (!lines.next(line)) fail("OFF file has no vertex count");
     counts = withoutComment(splitBlanks(line));
   }
+  return counts;
+}
+
+void readOff(std::string_view text, Receiver& out)
+{
+  LineReader lines(stripBom(text));
+  std::string_view line;
+  const std::vector<std::string_view> counts = readOffCounts(lines, line);
   std::uint64_t num_vertices = 0;
   if (counts.empty() || !parseCount(counts[0], num_vertices))
     fail("line " + std::to_string(lines.lineNumber()) + ": expected the vertex and face counts, got '" + printable(line) + "'");
@@ -281,6 +359,30 @@ void readOff(std::string_view text, Collector& out)
       if (!parseNumber(p, end, c))
         fail("line " + std::to_string(lines.lineNumber()) + ": expected a vertex (x y z), got '" + printable(line) + "'");
     out.add(v[0], v[1], v[2]);
+  }
+  if (!out.wantsFaces()) return;
+
+  // Faces: "n i_1 ... i_n", 0-based, optionally followed by a colour.
+  std::uint64_t num_faces = 0;
+  if (counts.size() < 2 || !parseCount(counts[1], num_faces)) fail("OFF file has no face count");
+  out.reserveFaces(plausibleCount(num_faces, static_cast<std::size_t>(text.data() + text.size() - lines.position()), 6));
+  std::vector<std::int64_t> polygon;
+  for (std::uint64_t i = 0; i < num_faces; ++i) {
+    if (!lines.next(line))
+      fail("file is truncated (expected " + std::to_string(num_faces) + " faces, found " + std::to_string(i) + ")");
+    const auto tokens = withoutComment(splitBlanks(line));
+    std::uint64_t n = 0;
+    bool ok = !tokens.empty() && parseCount(tokens[0], n) && n < tokens.size();
+    polygon.clear();
+    for (std::uint64_t k = 1; ok && k <= n; ++k) {
+      std::int64_t index = 0;
+      const auto [q, ec] = std::from_chars(tokens[k].data(), tokens[k].data() + tokens[k].size(), index);
+      ok = ec == std::errc() && q == tokens[k].data() + tokens[k].size();
+      polygon.push_back(index);
+    }
+    if (!ok)
+      fail("line " + std::to_string(lines.lineNumber()) + ": expected a face (n i_1 ... i_n), got '" + printable(line) + "'");
+    out.face(polygon);
   }
 }
 
@@ -444,71 +546,121 @@ std::vector<int> plyXyzSlots(const PlyElement& vertex)
   return slots;
 }
 
-void readPlyAscii(std::string_view text, const PlyHeader& h, std::size_t vertex_index, const std::vector<int>& slots,
-                  Collector& out)
+// Where the wanted values sit: x/y/z of the vertex element and, for meshes, the index list of the face element.
+struct PlyLayout {
+  static constexpr std::size_t kNone = std::numeric_limits<std::size_t>::max();
+  std::size_t vertex = kNone;
+  std::vector<int> slots;          // per vertex property: 0/1/2 if it is x/y/z, -1 otherwise
+  std::size_t face = kNone;
+  std::size_t face_list = kNone;   // the face element's vertex_indices (or vertex_index) property
+  std::size_t last() const { return face == kNone ? vertex : std::max(vertex, face); }
+};
+
+PlyLayout plyLayout(const PlyHeader& h, bool faces)
+{
+  PlyLayout l;
+  const auto find = [&](std::string_view name) {
+    for (std::size_t e = 0; e < h.elements.size(); ++e)
+      if (h.elements[e].name == name) return e;
+    return PlyLayout::kNone;
+  };
+  l.vertex = find("vertex");
+  if (l.vertex == PlyLayout::kNone) fail("PLY file has no vertex element");
+  l.slots = plyXyzSlots(h.elements[l.vertex]);
+  if (faces) {
+    l.face = find("face");
+    if (l.face == PlyLayout::kNone) fail("contains no triangle (PLY file has no face element)");
+    if (h.elements[l.face].count == 0) fail("contains no triangle (the face element is empty)");
+    const auto& props = h.elements[l.face].properties;
+    for (std::size_t k = 0; k < props.size() && l.face_list == PlyLayout::kNone; ++k)
+      if (props[k].is_list && (props[k].name == "vertex_indices" || props[k].name == "vertex_index")) l.face_list = k;
+    if (l.face_list == PlyLayout::kNone) fail("PLY face element has no 'vertex_indices' list");
+  }
+  return l;
+}
+
+// A face index read as a number: it must be a whole number (the range is checked by the receiver).
+bool plyIndex(double v, std::vector<std::int64_t>& polygon)
+{
+  if (!(std::abs(v) < 9e18) || v != std::floor(v)) return false;
+  polygon.push_back(static_cast<std::int64_t>(v));
+  return true;
+}
+
+void readPlyAscii(std::string_view text, const PlyHeader& h, const PlyLayout& layout, Receiver& out)
 {
   LineReader lines(text.substr(h.data_offset), h.lines + 1);
   std::string_view line;
-  for (std::size_t e = 0; e <= vertex_index; ++e) {
+  std::vector<std::int64_t> polygon;
+  for (std::size_t e = 0; e <= layout.last(); ++e) {
     const PlyElement& el = h.elements[e];
     if (el.properties.empty()) continue;
-    const bool is_vertex = e == vertex_index;
+    const bool is_vertex = e == layout.vertex, is_face = e == layout.face;
     if (is_vertex) out.reserve(plausibleCount(el.count, text.size() - h.data_offset, 6));
+    if (is_face) out.reserveFaces(plausibleCount(el.count, text.size() - h.data_offset, 8));
     for (std::uint64_t i = 0; i < el.count; ++i) {
       if (!lines.next(line, false)) {
         if (is_vertex)
           fail("file is truncated (expected " + std::to_string(el.count) + " vertices, found " + std::to_string(i) + ")");
         fail("file is truncated (in element '" + el.name + "')");
       }
-      if (!is_vertex) continue;  // one item per line: skip it unparsed
+      if (!is_vertex && !is_face) continue;  // one item per line: skip it unparsed
       const char* p = line.data();
       const char* end = p + line.size();
       double xyz[3] = {0, 0, 0};
       double v;
+      polygon.clear();
       for (std::size_t k = 0; k < el.properties.size(); ++k) {
         const PlyProperty& prop = el.properties[k];
         bool ok = parseNumber(p, end, v);
         if (ok && prop.is_list) {
           const double n = v;
+          const bool indices = is_face && k == layout.face_list;
           ok = n >= 0 && n == std::floor(n);
           double item;
-          for (double j = 0; ok && j < n; ++j) ok = parseNumber(p, end, item);
-        } else if (ok && slots[k] >= 0) {
-          xyz[slots[k]] = v;
+          for (double j = 0; ok && j < n; ++j) ok = parseNumber(p, end, item) && (!indices || plyIndex(item, polygon));
+        } else if (ok && is_vertex && layout.slots[k] >= 0) {
+          xyz[layout.slots[k]] = v;
         }
+        if (!ok && is_face)
+          fail("line " + std::to_string(lines.lineNumber()) + ": malformed face '" + printable(line) + "'");
         if (!ok)
           fail("line " + std::to_string(lines.lineNumber()) + ": expected " + std::to_string(el.properties.size()) +
                " vertex values, got '" + printable(line) + "'");
       }
-      out.add(xyz[0], xyz[1], xyz[2]);
+      if (is_vertex) out.add(xyz[0], xyz[1], xyz[2]);
+      else out.face(polygon);
     }
   }
 }
 
-// Walks the binary elements 0..last, collecting the vertex x/y/z into `out` when given. Returns the offset just
-// past element `last`; fails if the file ends early.
-std::size_t walkPlyBinary(std::string_view text, const PlyHeader& h, std::size_t last, std::size_t vertex_index,
-                          const std::vector<int>& slots, Collector* out)
+// Walks the binary elements 0..last, giving the vertices (and with a face layout the faces) to `out` when given.
+// Returns the offset just past element `last`; fails if the file ends early.
+std::size_t walkPlyBinary(std::string_view text, const PlyHeader& h, std::size_t last, const PlyLayout& layout,
+                          Receiver* out)
 {
   const bool swap = (h.format == PlyFormat::BinaryLittle) != hostIsLittleEndian();
   const auto* begin = reinterpret_cast<const unsigned char*>(text.data());
   const auto* p = begin + h.data_offset;
   const auto* end = begin + text.size();
+  std::vector<std::int64_t> polygon;
   for (std::size_t e = 0; e <= last && e < h.elements.size(); ++e) {
     const PlyElement& el = h.elements[e];
     if (el.properties.empty()) continue;  // nothing stored per item (and a huge count must not loop)
-    const bool collect = out && e == vertex_index;
+    const bool vertices = out && e == layout.vertex, faces = out && e == layout.face;
     std::size_t min_item = 0;
     for (const PlyProperty& prop : el.properties) min_item += sizeOf(prop.is_list ? prop.count_type : prop.type);
-    if (collect) out->reserve(plausibleCount(el.count, static_cast<std::size_t>(end - p), min_item));
+    if (vertices) out->reserve(plausibleCount(el.count, static_cast<std::size_t>(end - p), min_item));
+    if (faces) out->reserveFaces(plausibleCount(el.count, static_cast<std::size_t>(end - p), min_item));
 
     for (std::uint64_t i = 0; i < el.count; ++i) {
       const auto truncated = [&] {
-        if (e == vertex_index)
+        if (e == layout.vertex)
           fail("file is truncated (expected " + std::to_string(el.count) + " vertices, found " + std::to_string(i) + ")");
         fail("file is truncated (in element '" + el.name + "')");
       };
       double xyz[3] = {0, 0, 0};
+      polygon.clear();
       for (std::size_t k = 0; k < el.properties.size(); ++k) {
         const PlyProperty& prop = el.properties[k];
         if (prop.is_list) {
@@ -517,32 +669,35 @@ std::size_t walkPlyBinary(std::string_view text, const PlyHeader& h, std::size_t
           p += sizeOf(prop.count_type);
           if (n < 0) fail("negative list length in element '" + el.name + "'");
           if (n > static_cast<double>(end - p) / static_cast<double>(sizeOf(prop.type))) truncated();
-          p += static_cast<std::size_t>(n) * sizeOf(prop.type);
+          const auto items = static_cast<std::size_t>(n);
+          if (faces && k == layout.face_list)
+            for (std::size_t j = 0; j < items; ++j)
+              if (!plyIndex(readScalar(p + j * sizeOf(prop.type), prop.type, swap), polygon))
+                fail("face " + std::to_string(i) + " has an index that is not a whole number");
+          p += items * sizeOf(prop.type);
         } else {
           if (static_cast<std::size_t>(end - p) < sizeOf(prop.type)) truncated();
-          if (collect && slots[k] >= 0) xyz[slots[k]] = readScalar(p, prop.type, swap);
+          if (vertices && layout.slots[k] >= 0) xyz[layout.slots[k]] = readScalar(p, prop.type, swap);
           p += sizeOf(prop.type);
         }
       }
-      if (collect) out->add(xyz[0], xyz[1], xyz[2]);
+      if (vertices) out->add(xyz[0], xyz[1], xyz[2]);
+      if (faces) out->face(polygon);
     }
   }
   return static_cast<std::size_t>(p - begin);
 }
 
-// Only the vertex element is read: faces, range_grid, camera and anything after the vertices are ignored.
-void readPly(std::string_view text, Collector& out)
+// The vertex element, and for a receiver that wants faces the face element; range_grid, camera and anything
+// after the elements needed are ignored.
+void readPly(std::string_view text, Receiver& out)
 {
   const PlyHeader h = parsePlyHeader(text);
-  std::size_t vertex_index = h.elements.size();
-  for (std::size_t e = 0; e < h.elements.size() && vertex_index == h.elements.size(); ++e)
-    if (h.elements[e].name == "vertex") vertex_index = e;
-  if (vertex_index == h.elements.size()) fail("PLY file has no vertex element");
-  const std::vector<int> slots = plyXyzSlots(h.elements[vertex_index]);
+  const PlyLayout layout = plyLayout(h, out.wantsFaces());
   if (h.format == PlyFormat::Ascii)
-    readPlyAscii(text, h, vertex_index, slots, out);
+    readPlyAscii(text, h, layout, out);
   else
-    walkPlyBinary(text, h, vertex_index, vertex_index, slots, &out);
+    walkPlyBinary(text, h, layout.last(), layout, &out);
 }
 
 // ---------------------------------------------------------------------------------------------------------
@@ -675,7 +830,7 @@ std::vector<const PcdField*> pcdXyz(const PcdHeader& h)
   return xyz;
 }
 
-void readPcdAscii(std::string_view body, const PcdHeader& h, const std::vector<const PcdField*>& xyz, Collector& out)
+void readPcdAscii(std::string_view body, const PcdHeader& h, const std::vector<const PcdField*>& xyz, Receiver& out)
 {
   out.reserve(plausibleCount(h.points, body.size(), 2 * h.values));
   LineReader lines(body, h.lines + 1);
@@ -699,7 +854,7 @@ void readPcdAscii(std::string_view body, const PcdHeader& h, const std::vector<c
 }
 
 // Points are rows of point_step bytes in native (little-endian in practice) byte order.
-void readPcdBinary(std::string_view body, const PcdHeader& h, const std::vector<const PcdField*>& xyz, Collector& out)
+void readPcdBinary(std::string_view body, const PcdHeader& h, const std::vector<const PcdField*>& xyz, Receiver& out)
 {
   if (h.points > body.size() / h.point_step)
     fail("file is truncated (" + std::to_string(h.points) + " points need " + std::to_string(h.points * h.point_step) +
@@ -716,7 +871,7 @@ void readPcdBinary(std::string_view body, const PcdHeader& h, const std::vector<
 // LZF block (u32 compressed size, u32 uncompressed size, data) holding the fields one after the other
 // (all x, then all y, ...).
 void readPcdCompressed(std::string_view body, const PcdHeader& h, const std::vector<const PcdField*>& xyz,
-                       Collector& out)
+                       Receiver& out)
 {
   if (body.size() < 8) fail("file is truncated (no compressed data)");
   std::uint32_t packed = 0, unpacked = 0;
@@ -742,7 +897,7 @@ void readPcdCompressed(std::string_view body, const PcdHeader& h, const std::vec
   }
 }
 
-void readPcd(std::string_view text, Collector& out)
+void readPcd(std::string_view text, Receiver& out)
 {
   const PcdHeader h = parsePcdHeader(text);
   const auto xyz = pcdXyz(h);
@@ -751,6 +906,336 @@ void readPcd(std::string_view text, Collector& out)
     case PcdData::Ascii: readPcdAscii(body, h, xyz, out); break;
     case PcdData::Binary: readPcdBinary(body, h, xyz, out); break;
     case PcdData::Compressed: readPcdCompressed(body, h, xyz, out); break;
+  }
+}
+
+// ---------------------------------------------------------------------------------------------------------
+// Mesh-only formats (loadMesh)
+
+// A statement keyword of OBJ (v, vt, f, g, usemtl, ...): letters, digits and '_', starting with a letter.
+bool isObjKeyword(std::string_view k)
+{
+  if (k.empty() || !std::isalpha(static_cast<unsigned char>(k[0]))) return false;
+  return std::all_of(k.begin(), k.end(), [](char c) { return std::isalnum(static_cast<unsigned char>(c)) || c == '_'; });
+}
+
+// .obj: "v x y z [w | r g b]" and "f a b c ..." with a, a/t, a//n or a/t/n vertex references, 1-based or negative
+// (relative to the vertices read so far). Other statements (vt, vn, g, o, s, usemtl, l, ...) are ignored; a line
+// that does not start with a statement keyword means the file is not OBJ.
+void readObj(std::string_view text, MeshCollector& out)
+{
+  LineReader lines(stripBom(text));
+  std::string_view line;
+  std::vector<std::int64_t> polygon;
+  while (lines.next(line)) {
+    std::size_t k = 0;
+    while (k < line.size() && !isBlank(line[k])) ++k;
+    const std::string_view keyword = line.substr(0, k);
+    const auto bad = [&](const std::string& what) {
+      fail("line " + std::to_string(lines.lineNumber()) + ": " + what + ", got '" + printable(line) + "'");
+    };
+    if (keyword == "v") {
+      const char* p = line.data() + k;
+      const char* end = line.data() + line.size();
+      double v[3];
+      for (double& c : v)
+        if (!parseNumber(p, end, c)) bad("expected a vertex (v x y z)");
+      out.add(v[0], v[1], v[2]);
+    } else if (keyword == "f") {
+      polygon.clear();
+      for (const std::string_view token : withoutComment(splitBlanks(line.substr(k)))) {
+        const std::string_view ref = token.substr(0, token.find('/'));
+        std::int64_t index = 0;
+        const auto [q, ec] = std::from_chars(ref.data(), ref.data() + ref.size(), index);
+        if (ec != std::errc() || q != ref.data() + ref.size() || index == 0) bad("expected a face (f v1 v2 v3 ...)");
+        const auto count = static_cast<std::int64_t>(out.vertexCount());
+        if (index < 0 && -index > count)
+          fail("line " + std::to_string(lines.lineNumber()) + ": vertex index " + std::to_string(index) +
+               " is out of range (" + std::to_string(count) + " vertices so far)");
+        polygon.push_back(index < 0 ? count + index : index - 1);
+      }
+      out.face(polygon);
+    } else if (!isObjKeyword(keyword)) {
+      fail("not an OBJ file (line " + std::to_string(lines.lineNumber()) + " is '" + printable(line) + "')");
+    }
+  }
+}
+
+// STL stores every triangle with its own corners; corners at exactly the same position become one vertex.
+class StlVertices {
+ public:
+  explicit StlVertices(MeshCollector& out) : out_(out) {}
+  std::int64_t index(float x, float y, float z)
+  {
+    std::array<std::uint32_t, 3> key{};
+    const float v[3] = {x + 0.0f, y + 0.0f, z + 0.0f};  // -0 and +0 are the same position
+    std::memcpy(key.data(), v, sizeof v);
+    const auto [it, added] = index_.emplace(key, static_cast<std::int64_t>(index_.size()));
+    if (added) out_.add(x, y, z);
+    return it->second;
+  }
+
+ private:
+  struct Hash {
+    std::size_t operator()(const std::array<std::uint32_t, 3>& k) const
+    {
+      std::uint64_t h = 1469598103934665603ull;
+      for (const std::uint32_t c : k) h = (h ^ c) * 1099511628211ull;
+      return static_cast<std::size_t>(h);
+    }
+  };
+  MeshCollector& out_;
+  std::unordered_map<std::array<std::uint32_t, 3>, std::int64_t, Hash> index_;
+};
+
+void readStlAscii(std::string_view text, MeshCollector& out)
+{
+  StlVertices vertices(out);
+  LineReader lines(stripBom(text));
+  std::string_view line;
+  std::vector<std::int64_t> polygon;
+  bool in_solid = false, in_facet = false;
+  while (lines.next(line, false)) {
+    const auto t = splitBlanks(line);
+    const std::string_view kw = t[0];
+    const auto bad = [&](const std::string& what) {
+      fail("line " + std::to_string(lines.lineNumber()) + ": " + what + " ('" + printable(line) + "')");
+    };
+    if (kw == "solid") {
+      if (in_solid) bad("'solid' inside a solid");
+      in_solid = true;
+    } else if (!in_solid) {
+      bad("expected 'solid'");
+    } else if (kw == "facet") {
+      if (in_facet) bad("'facet' inside a facet");
+      in_facet = true;
+      polygon.clear();
+    } else if (kw == "vertex") {
+      double v[3];
+      bool ok = in_facet && t.size() == 4;
+      for (int a = 0; ok && a < 3; ++a) {
+        const char* p = t[a + 1].data();
+        ok = parseNumber(p, t[a + 1].data() + t[a + 1].size(), v[a]);
+      }
+      if (!ok) bad("expected 'vertex x y z' inside a facet");
+      const float f[3] = {toFloat(v[0]), toFloat(v[1]), toFloat(v[2])};
+      if (!(std::isfinite(f[0]) && std::isfinite(f[1]) && std::isfinite(f[2]))) bad("vertex is not finite");
+      polygon.push_back(vertices.index(f[0], f[1], f[2]));
+    } else if (kw == "outer" || kw == "endloop") {
+      if (!in_facet) bad("'" + std::string(kw) + "' outside a facet");
+    } else if (kw == "endfacet") {
+      if (!in_facet || polygon.size() < 3) bad("a facet needs 3 vertices");
+      out.face(polygon);
+      in_facet = false;
+    } else if (kw == "endsolid") {
+      if (in_facet) bad("'endsolid' inside a facet");
+      in_solid = false;
+    } else {
+      bad("unknown STL keyword");
+    }
+  }
+  if (in_facet) fail("file is truncated (inside a facet)");
+}
+
+// Binary when the size is exactly 84 + 50 x the triangle count (binary files may start with "solid" too),
+// otherwise ASCII if it starts with "solid".
+void readStl(std::string_view text, MeshCollector& out)
+{
+  const auto* bytes = reinterpret_cast<const unsigned char*>(text.data());
+  const std::uint64_t count = text.size() >= 84 ? static_cast<std::uint64_t>(readScalar(bytes + 80, Scalar::U32, !hostIsLittleEndian())) : 0;
+  const bool binary = text.size() >= 84 && 84 + 50 * count == text.size();
+  if (!binary) {
+    std::string_view start = stripBom(text);
+    while (!start.empty() && (isBlank(start.front()) || start.front() == '\n')) start.remove_prefix(1);
+    if (start.substr(0, 5) == "solid") return readStlAscii(text, out);
+    if (text.size() < 84) fail("not an STL file (too short for binary STL, and not ASCII STL)");
+    if (84 + 50 * count > text.size())
+      fail("file is truncated (" + std::to_string(count) + " triangles need " + std::to_string(84 + 50 * count) +
+           " bytes, found " + std::to_string(text.size()) + ")");
+    fail("not an STL file (the size does not match the triangle count)");
+  }
+  StlVertices vertices(out);
+  out.reserve(count / 2 + 3);
+  out.reserveFaces(count);
+  std::vector<std::int64_t> triangle(3);
+  const bool swap = !hostIsLittleEndian();
+  for (std::uint64_t i = 0; i < count; ++i) {
+    const unsigned char* record = bytes + 84 + 50 * i + 12;  // after the facet normal
+    for (int c = 0; c < 3; ++c) {
+      float f[3];
+      for (int a = 0; a < 3; ++a) f[a] = static_cast<float>(readScalar(record + 12 * c + 4 * a, Scalar::F32, swap));
+      if (!(std::isfinite(f[0]) && std::isfinite(f[1]) && std::isfinite(f[2])))
+        fail("triangle " + std::to_string(i) + " has a vertex that is not finite");
+      triangle[c] = vertices.index(f[0], f[1], f[2]);
+    }
+    out.face(triangle);
+  }
+}
+
+// Whitespace-separated tokens, counting lines for error messages.
+class Tokens {
+ public:
+  Tokens(std::string_view text, std::size_t first_line) : p_(text.data()), end_(text.data() + text.size()), line_(first_line) {}
+
+  bool next(std::string_view& token)
+  {
+    while (p_ < end_ && (isBlank(*p_) || *p_ == '\n')) {
+      if (*p_ == '\n') ++line_;
+      ++p_;
+    }
+    if (p_ == end_) return false;
+    const char* s = p_;
+    while (p_ < end_ && !isBlank(*p_) && *p_ != '\n') ++p_;
+    token = std::string_view(s, static_cast<std::size_t>(p_ - s));
+    return true;
+  }
+  bool peek(std::string_view& token)
+  {
+    const char* p = p_;
+    const std::size_t line = line_;
+    const bool found = next(token);
+    p_ = p;
+    line_ = line;
+    return found;
+  }
+  // Skips the rest of this line and the following lines up to and including the next blank one.
+  void skipPastBlankLine()
+  {
+    bool blank = false;
+    while (p_ < end_ && !(blank && *p_ == '\n')) {
+      if (*p_ == '\n') {
+        ++line_;
+        blank = true;
+      } else if (!isBlank(*p_)) {
+        blank = false;
+      }
+      ++p_;
+    }
+  }
+  std::size_t line() const { return line_; }
+  std::size_t bytesLeft() const { return static_cast<std::size_t>(end_ - p_); }
+
+ private:
+  const char* p_;
+  const char* end_;
+  std::size_t line_;
+};
+
+// .vtk: legacy ASCII POLYDATA. POINTS, then POLYGONS (and TRIANGLE_STRIPS; VERTICES and LINES are skipped) in the
+// classic layout ("k i_1 ... i_k" per cell) or the 5.x one (OFFSETS and CONNECTIVITY arrays). Reading stops at
+// POINT_DATA or CELL_DATA: the attributes are not needed.
+void readVtk(std::string_view text, MeshCollector& out)
+{
+  std::size_t pos = 0;
+  const auto rawLine = [&] {
+    const std::size_t nl = std::min(text.find('\n', pos), text.size());
+    std::string_view l = text.substr(pos, nl - pos);
+    pos = std::min(nl + 1, text.size());
+    while (!l.empty() && isBlank(l.back())) l.remove_suffix(1);
+    while (!l.empty() && isBlank(l.front())) l.remove_prefix(1);
+    return l;
+  };
+  const std::string_view magic = rawLine();
+  if (lower(std::string(magic.substr(0, 22))) != "# vtk datafile version") fail("not a legacy VTK file");
+  rawLine();  // title
+  const std::string format = lower(std::string(rawLine()));
+  if (format == "binary") fail("binary VTK files are not supported");
+  if (format != "ascii") fail("bad VTK header, line 3: expected ASCII or BINARY");
+
+  Tokens tokens(text.substr(pos), 4);
+  std::string_view t;
+  const auto keyword = [&] { return tokens.next(t) ? lower(std::string(t)) : std::string(); };
+  const auto bad = [&](const std::string& what) {
+    fail("line " + std::to_string(tokens.line()) + ": " + what + " ('" + printable(t) + "')");
+  };
+  const auto count = [&](const char* what) {
+    std::uint64_t n = 0;
+    if (!tokens.next(t)) fail(std::string("file is truncated (") + what + ")");
+    if (!parseCount(t, n)) bad(std::string("expected a count for ") + what);
+    return n;
+  };
+  const auto integer = [&](const char* what) {
+    std::int64_t v = 0;
+    if (!tokens.next(t)) fail(std::string("file is truncated (in ") + what + ")");
+    const auto [q, ec] = std::from_chars(t.data(), t.data() + t.size(), v);
+    if (ec != std::errc() || q != t.data() + t.size()) bad(std::string("expected an integer in ") + what);
+    return v;
+  };
+
+  if (keyword() != "dataset" || !tokens.next(t)) fail("bad VTK header, line 4: expected 'DATASET POLYDATA'");
+  if (lower(std::string(t)) != "polydata")
+    fail("only POLYDATA legacy VTK files are supported (this one is " + printable(t) + ")");
+
+  std::vector<std::int64_t> cell, offsets;
+  for (std::string kw = keyword(); !kw.empty(); kw = keyword()) {
+    if (kw == "points") {
+      const std::uint64_t n = count("POINTS");
+      if (!tokens.next(t)) fail("file is truncated (POINTS)");  // the type: float, double, ...
+      out.reserve(plausibleCount(n, tokens.bytesLeft(), 6));
+      for (std::uint64_t i = 0; i < n; ++i) {
+        double v[3];
+        for (double& c : v) {
+          if (!tokens.next(t))
+            fail("file is truncated (expected " + std::to_string(n) + " points, found " + std::to_string(i) + ")");
+          const char* p = t.data();
+          if (!parseNumber(p, t.data() + t.size(), c)) bad("expected a coordinate");
+        }
+        out.add(v[0], v[1], v[2]);
+      }
+    } else if (kw == "polygons" || kw == "triangle_strips" || kw == "vertices" || kw == "lines") {
+      const std::string section = kw;
+      const std::uint64_t cells = count(section.c_str()), size = count(section.c_str());
+      const auto emit = [&] {
+        if (section == "polygons") {
+          out.face(cell);
+        } else if (section == "triangle_strips") {
+          for (std::size_t j = 2; j < cell.size(); ++j)
+            out.face(j % 2 == 0 ? std::vector<std::int64_t>{cell[j - 2], cell[j - 1], cell[j]}
+                                : std::vector<std::int64_t>{cell[j - 1], cell[j - 2], cell[j]});
+        }
+      };
+      std::string_view next;
+      if (tokens.peek(next) && lower(std::string(next)) == "offsets") {  // 5.x: "OFFSETS type" n+1 values, then CONNECTIVITY
+        tokens.next(t);
+        tokens.next(t);
+        offsets.clear();
+        for (std::uint64_t i = 0; i < cells; ++i) {
+          offsets.push_back(integer("OFFSETS"));
+          if (offsets.back() < (i ? offsets[i - 1] : 0) || static_cast<std::uint64_t>(offsets.back()) > size)
+            bad("OFFSETS must grow from 0 to the CONNECTIVITY size");
+        }
+        if (offsets.empty() || offsets.front() != 0 || static_cast<std::uint64_t>(offsets.back()) != size)
+          bad("OFFSETS must grow from 0 to the CONNECTIVITY size");
+        if (keyword() != "connectivity" || !tokens.next(t)) bad("expected 'CONNECTIVITY type'");
+        std::size_t cell_index = 1;
+        cell.clear();
+        for (std::uint64_t i = 0; i < size; ++i) {
+          cell.push_back(integer("CONNECTIVITY"));
+          while (cell_index < offsets.size() && static_cast<std::uint64_t>(offsets[cell_index]) == i + 1) {
+            emit();
+            cell.clear();
+            ++cell_index;
+          }
+        }
+      } else {
+        std::uint64_t used = 0;
+        for (std::uint64_t i = 0; i < cells; ++i) {
+          const std::int64_t k = integer(section.c_str());
+          if (k < 0 || static_cast<std::uint64_t>(k) >= size - std::min(used, size)) bad("cell size exceeds the declared " + section + " size");
+          used += static_cast<std::uint64_t>(k) + 1;
+          cell.clear();
+          for (std::int64_t j = 0; j < k; ++j) cell.push_back(integer(section.c_str()));
+          emit();
+        }
+        if (used != size) fail(section + ": the cells hold " + std::to_string(used) + " numbers, not the declared " + std::to_string(size));
+      }
+    } else if (kw == "metadata") {
+      tokens.skipPastBlankLine();
+    } else if (kw == "point_data" || kw == "cell_data") {
+      break;
+    } else {
+      bad("unknown VTK keyword");
+    }
   }
 }
 
@@ -867,7 +1352,7 @@ void verifyPlyComplete(const std::string& file)
   try {
     const PlyHeader h = parsePlyHeader(text);
     if (h.format == PlyFormat::Ascii || h.elements.empty() ||
-        walkPlyBinary(text, h, h.elements.size() - 1, h.elements.size(), {}, nullptr) != text.size())
+        walkPlyBinary(text, h, h.elements.size() - 1, PlyLayout{}, nullptr) != text.size())
       fail("");
   } catch (const Failure&) {
     fail("write failed: the written file is incomplete (disk full?)");
@@ -931,22 +1416,15 @@ pcl::PointCloud<pcl::PointXYZ>::Ptr loadPoints(const std::string& path)
       if (!fs::is_regular_file(path)) fail(fs::exists(path) ? "not a regular file" : "no such file");
       return readConf(path, readWholeFile(path));
     }
-    void (*reader)(std::string_view, Collector&) = e == ".pcd"                   ? readPcd
-                                                   : e == ".ply"                 ? readPly
-                                                   : e == ".xyz" || e == ".txt" ? readXyz
-                                                   : e == ".off"                 ? readOff
-                                                                                 : nullptr;
+    void (*reader)(std::string_view, Receiver&) = e == ".pcd"                   ? readPcd
+                                                  : e == ".ply"                 ? readPly
+                                                  : e == ".xyz" || e == ".txt" ? readXyz
+                                                  : e == ".off"                 ? readOff
+                                                                                : nullptr;
     if (!reader)
       fail((ext.empty() ? std::string("no file extension") : "unknown extension '" + ext + "'") +
            " (expected .pcd, .ply, .xyz, .txt, .off or .conf)");
-    std::error_code ec;
-    const fs::file_status st = fs::status(path, ec);
-    if (st.type() == fs::file_type::none) fail(ec.message());
-    if (!fs::exists(st)) fail("no such file");
-    if (fs::is_directory(st)) fail("is a directory");
-    if (!fs::is_regular_file(st)) fail("not a regular file");
-    const std::string data = readWholeFile(path);
-    if (data.empty()) fail("file is empty");
+    const std::string data = readInputFile(path);
     Collector out;
     reader(data, out);
     return out.finish();
@@ -954,6 +1432,51 @@ pcl::PointCloud<pcl::PointXYZ>::Ptr loadPoints(const std::string& path)
     throw IoError("cannot read '" + path + "': " + f.what());
   } catch (const std::bad_alloc&) {
     throw IoError("cannot read '" + path + "': out of memory");
+  }
+}
+
+TriangleMesh loadMesh(const std::string& path)
+{
+  try {
+    const std::string ext = extensionOf(path);
+    const std::string e = lower(ext);
+    if (e != ".ply" && e != ".obj" && e != ".off" && e != ".stl" && e != ".vtk")
+      fail((ext.empty() ? std::string("no file extension") : "unknown extension '" + ext + "'") +
+           " (expected .ply, .obj, .off, .stl or .vtk)");
+    const std::string data = readInputFile(path);
+    MeshCollector out;
+    if (e == ".ply") readPly(data, out);
+    else if (e == ".off") readOff(data, out);
+    else if (e == ".obj") readObj(data, out);
+    else if (e == ".stl") readStl(data, out);
+    else readVtk(data, out);
+    return out.finish();
+  } catch (const Failure& f) {
+    throw IoError("cannot read '" + path + "': " + f.what());
+  } catch (const std::bad_alloc&) {
+    throw IoError("cannot read '" + path + "': out of memory");
+  }
+}
+
+bool hasFaces(const std::string& path)
+{
+  const std::string e = lower(extensionOf(path));
+  if (e == ".obj" || e == ".stl" || e == ".vtk") return true;
+  if (e != ".ply" && e != ".off") return false;
+  try {
+    const std::string data = readInputFile(path);
+    if (e == ".ply") {
+      const PlyHeader h = parsePlyHeader(data);
+      return std::any_of(h.elements.begin(), h.elements.end(),
+                         [](const PlyElement& el) { return el.name == "face" && el.count > 0 && !el.properties.empty(); });
+    }
+    LineReader lines(stripBom(data));
+    std::string_view line;
+    const auto counts = readOffCounts(lines, line);
+    std::uint64_t faces = 0;
+    return counts.size() >= 2 && parseCount(counts[1], faces) && faces > 0;
+  } catch (const Failure& f) {
+    throw IoError("cannot read '" + path + "': " + f.what());
   }
 }
 
@@ -1098,6 +1621,21 @@ void saveMesh(const std::string& path, const std::vector<Eigen::Vector3f>& verti
       for (const auto& n : normals) out.text(number(n.x()) + " " + number(n.y()) + " " + number(n.z()) + "\n");
     }
     out.close();
+    tmp.moveTo(path);
+  } catch (const Failure& f) {
+    throw IoError("cannot write '" + path + "': " + f.what());
+  } catch (const std::exception& e) {
+    throw IoError("cannot write '" + path + "': " + firstLine(e.what()));
+  }
+}
+
+void writeThroughTempFile(const std::string& path, const std::vector<std::string>& allowed_extensions,
+                          const std::function<void(const std::string& temporary_path)>& write)
+{
+  try {
+    checkTarget(path, allowed_extensions);
+    TempFile tmp(path);
+    write(tmp.path());
     tmp.moveTo(path);
   } catch (const Failure& f) {
     throw IoError("cannot write '" + path + "': " + f.what());

@@ -2,13 +2,23 @@
 // only with an output file written, 1 with a one-line error and no output file otherwise; never a crash.
 #include <gtest/gtest.h>
 
+#include <bayesmesh/point_io.h>
+
+#include <vtkImageData.h>
+#include <vtkNew.h>
+#include <vtkPNGReader.h>
+
 #include <sys/wait.h>
 
+#include <array>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <string>
+#include <vector>
 
 namespace fs = std::filesystem;
 
@@ -22,7 +32,7 @@ struct App
 };
 const App kApps[] = {{"bayesmesh_density_filter", "out.pcd"}, {"bayesmesh_weights", "out.pcd"},
                      {"bayesmesh_shrink", "out.pcd"},         {"bayesmesh_mesh", "out.ply"},
-                     {"bayesmesh_reconstruct", "out.ply"}};
+                     {"bayesmesh_reconstruct", "out.ply"},    {"bayesmesh_render", "out.png"}};
 
 struct Result
 {
@@ -195,4 +205,111 @@ TEST_F (Apps, ReconstructSavesStagesAndReadsConf)
   EXPECT_EQ (run ("bayesmesh_reconstruct", grid ("in.xyz") + " " + out + " -save_stages " + blocker).code, 1);
   EXPECT_EQ (run ("bayesmesh_reconstruct", "-conf " + grid ("g.xyz") + " " + out).code, 1);
   EXPECT_FALSE (fs::exists (out));
+}
+
+namespace {
+
+// A PNG's size from its IHDR chunk, and its pixels as VTK's reader decodes them (top row first).
+struct Png
+{
+  int width = 0, height = 0;
+  std::vector<std::array<int, 3>> pixels;
+};
+
+Png readPng (const std::string &file)
+{
+  std::ifstream in (file, std::ios::binary);
+  const std::string bytes ((std::istreambuf_iterator<char> (in)), std::istreambuf_iterator<char> ());
+  Png png;
+  if (bytes.size () < 33 || bytes.compare (0, 8, "\x89PNG\r\n\x1a\n") != 0 || bytes.compare (12, 4, "IHDR") != 0)
+    return png;
+  const auto u32 = [&] (std::size_t at) {
+    return int ((unsigned char) bytes[at] << 24 | (unsigned char) bytes[at + 1] << 16 |
+                (unsigned char) bytes[at + 2] << 8 | (unsigned char) bytes[at + 3]);
+  };
+  png.width = u32 (16);
+  png.height = u32 (20);
+  vtkNew<vtkPNGReader> reader;
+  reader->SetFileName (file.c_str ());
+  reader->Update ();
+  vtkImageData *image = reader->GetOutput ();
+  int dims[3];
+  image->GetDimensions (dims);
+  if (dims[0] != png.width || dims[1] != png.height || image->GetNumberOfScalarComponents () < 3)
+    return png;
+  for (int y = png.height - 1; y >= 0; --y)
+    for (int x = 0; x < png.width; ++x)
+    {
+      const auto *p = static_cast<const unsigned char *> (image->GetScalarPointer (x, y, 0));
+      png.pixels.push_back ({p[0], p[1], p[2]});
+    }
+  return png;
+}
+
+// Share of the pixels that differ from the top-left one, the background.
+double objectShare (const Png &png)
+{
+  if (png.pixels.empty ())
+    return 0.0;
+  std::size_t differ = 0;
+  for (const auto &p : png.pixels)
+    differ += p != png.pixels.front ();
+  return double (differ) / png.pixels.size ();
+}
+
+}  // namespace
+
+TEST_F (Apps, RenderDrawsCloudsAndMeshesWithoutADisplay)
+{
+  ::unsetenv ("DISPLAY");
+  const std::string milk = std::string (BAYESMESH_DATA_DIR) + "/milk.pcd";
+  const std::string cloud_png = path ("milk.png");
+  const Result r = run ("bayesmesh_render", milk + " " + cloud_png + " -size 320x240 -outliers 1 -view front");
+  ASSERT_EQ (r.code, 0) << r.output;
+  Png png = readPng (cloud_png);
+  EXPECT_EQ (png.width, 320);
+  EXPECT_EQ (png.height, 240);
+  ASSERT_EQ (png.pixels.size (), 320u * 240u);
+  EXPECT_GT (objectShare (png), 0.02);
+  std::size_t red = 0;
+  for (const auto &p : png.pixels)
+    red += p[0] > 180 && p[1] < 90 && p[2] < 90;
+  EXPECT_GT (red, 0u) << "the removed outliers are painted red\n" << r.output;
+
+  // A sphere, in every mesh format saveMesh writes, shaded, with edges.
+  std::vector<Eigen::Vector3f> v, n;
+  std::vector<std::array<int, 3>> t;
+  const int rings = 12, segments = 24;
+  for (int i = 0; i <= rings; ++i)
+    for (int j = 0; j < segments; ++j)
+    {
+      const double theta = M_PI * i / rings, phi = 2 * M_PI * j / segments;
+      n.emplace_back (std::sin (theta) * std::cos (phi), std::cos (theta), std::sin (theta) * std::sin (phi));
+      v.push_back (2.0f * n.back () + Eigen::Vector3f (1, 2, 3));
+      if (i < rings)
+      {
+        const int a = i * segments + j, b = i * segments + (j + 1) % segments;
+        t.push_back ({a, b, a + segments});
+        t.push_back ({b, b + segments, a + segments});
+      }
+    }
+  for (const std::string ext : {".ply", ".obj", ".stl", ".vtk"})
+  {
+    const std::string mesh = path ("sphere" + ext), picture = path ("sphere" + ext + ".png");
+    bayesmesh::saveMesh (mesh, v, n, t);
+    const Result m = run ("bayesmesh_render", mesh + " " + picture + " -width 200 -height 150 -edges 1");
+    ASSERT_EQ (m.code, 0) << ext << "\n" << m.output;
+    EXPECT_NE (m.output.find ("triangles"), std::string::npos) << m.output;
+    png = readPng (picture);
+    EXPECT_EQ (png.width, 200) << ext;
+    EXPECT_EQ (png.height, 150) << ext;
+    EXPECT_GT (objectShare (png), 0.02) << ext;
+  }
+
+  // A field the cloud does not have, or a picture that is not a PNG: an error and no picture.
+  EXPECT_EQ (run ("bayesmesh_render", milk + " " + path ("bad.png") + " -color weight").code, 1);
+  EXPECT_EQ (run ("bayesmesh_render", milk + " " + path ("bad.png") + " -size 12x9").code, 1);
+  EXPECT_EQ (run ("bayesmesh_render", milk + " " + path ("bad.jpg")).code, 1);
+  EXPECT_FALSE (fs::exists (path ("bad.png")));
+  EXPECT_FALSE (fs::exists (path ("bad.jpg")));
 }

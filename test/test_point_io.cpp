@@ -447,5 +447,221 @@ TEST_F(PointIo, CheckWritable)
   }
 }
 
+// ------------------------------------------------------------------------------------------------ meshes
+
+void expectMeshError(const std::string& file, const std::string& reason = "")
+{
+  try {
+    loadMesh(file);
+    ADD_FAILURE() << "no IoError for " << file;
+  } catch (const IoError& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find("'" + file + "'"), std::string::npos) << m;
+    EXPECT_EQ(m.find('\n'), std::string::npos) << m;
+    EXPECT_NE(m.find(reason), std::string::npos) << "expected '" << reason << "' in: " << m;
+  }
+}
+
+// An octahedron with awkward coordinates, and one vertex no triangle uses.
+TriangleMesh octahedron()
+{
+  TriangleMesh m;
+  m.vertices = {{1.5f, 0, 0}, {-1.25f, 0, 0}, {0, 2e-7f, 0}, {0, -3.1f, 0}, {0, 0, 1e6f + 0.125f}, {0.1f, 0.2f, -0.3f}, {7, 7, 7}};
+  m.triangles = {{0, 2, 4}, {2, 1, 4}, {1, 3, 4}, {3, 0, 4}, {2, 0, 5}, {1, 2, 5}, {3, 1, 5}, {0, 3, 5}};
+  return m;
+}
+
+std::vector<std::array<Eigen::Vector3f, 3>> corners(const TriangleMesh& m)
+{
+  std::vector<std::array<Eigen::Vector3f, 3>> c;
+  for (const auto& t : m.triangles) c.push_back({m.vertices[t[0]], m.vertices[t[1]], m.vertices[t[2]]});
+  return c;
+}
+
+TEST_F(PointIo, MeshRoundTripThroughSaveMeshInAllFormats)
+{
+  const TriangleMesh m = octahedron();
+  const std::vector<Eigen::Vector3f> normals(m.vertices.size(), Eigen::Vector3f(0, 0, 1));
+  for (const std::string ext : {".ply", ".obj", ".vtk", ".stl"}) {
+    const std::string file = path("mesh" + ext);
+    saveMesh(file, m.vertices, normals, m.triangles);
+    EXPECT_TRUE(hasFaces(file)) << ext;
+    const TriangleMesh back = loadMesh(file);
+    if (ext == ".stl") {  // one record per triangle: the unused vertex is gone, shared corners merged
+      EXPECT_EQ(back.vertices.size(), 6u);
+      EXPECT_EQ(corners(back), corners(m));
+    } else {
+      EXPECT_EQ(back.vertices, m.vertices) << ext;
+      EXPECT_EQ(back.triangles, m.triangles) << ext;
+    }
+  }
+}
+
+TEST_F(PointIo, ObjWithQuadsSlashesNegativeIndicesAndOtherStatements)
+{
+  const TriangleMesh m = loadMesh(write("quad.obj",
+                                        "# a quad and two triangles\nmtllib x.mtl\no thing\n"
+                                        "v 0 0 0\nv 1 0 0\nv 1 1 0 1.0\nv 0 1 0 0.5 0.5 0.5\nvt 0 0\nvn 0 0 1\n"
+                                        "g group\nusemtl m\ns off\n"
+                                        "f 1/1/1 2/1/1 3/1/1 4/1/1\n"
+                                        "v 0 0 1\n"
+                                        "f -1 -5/1 -4  # relative\n"
+                                        "f 1//1 2//1 5//1\n"
+                                        "l 1 2\n"));
+  ASSERT_EQ(m.vertices.size(), 5u);
+  EXPECT_EQ(m.vertices[4], Eigen::Vector3f(0, 0, 1));
+  EXPECT_EQ(m.triangles, (std::vector<std::array<int, 3>>{{0, 1, 2}, {0, 2, 3}, {4, 0, 1}, {0, 1, 4}}));
+}
+
+TEST_F(PointIo, AsciiPlyWithExtraPropertiesQuadsAndMoreElements)
+{
+  const TriangleMesh m = loadMesh(write("mesh.ply",
+                                        "ply\nformat ascii 1.0\ncomment hand made\nelement vertex 4\n"
+                                        "property float x\nproperty float y\nproperty float z\nproperty uchar red\n"
+                                        "property list uchar float extra\n"
+                                        "element face 2\nproperty uchar flags\nproperty list uchar int vertex_index\n"
+                                        "property float quality\nelement edge 1\nproperty int vertex1\n"
+                                        "property int vertex2\nend_header\n"
+                                        "0 0 0 255 2 0.5 0.5\n1 0 0 0 0\n1 1 0 7 1 3\n0 1 0 1 0\n"
+                                        "9 4 0 1 2 3 0.5\n0 3 2 1 0 1.0\n0 1\n"));
+  ASSERT_EQ(m.vertices.size(), 4u);
+  EXPECT_EQ(m.vertices[2], Eigen::Vector3f(1, 1, 0));
+  EXPECT_EQ(m.triangles, (std::vector<std::array<int, 3>>{{0, 1, 2}, {0, 2, 3}, {2, 1, 0}}));
+
+  // Stanford scans have no face element: a cloud, not a mesh.
+  EXPECT_FALSE(hasFaces(write("cloud.ply", "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\n"
+                                           "property float y\nproperty float z\nelement face 0\n"
+                                           "property list uchar int vertex_indices\nend_header\n1 2 3\n")));
+}
+
+TEST_F(PointIo, BinaryBigEndianPlyWithFacesBeforeVertices)
+{
+  std::string ply = "ply\nformat binary_big_endian 1.0\nelement face 1\nproperty list uchar uint vertex_indices\n"
+                    "property short id\nelement vertex 3\nproperty double x\nproperty double y\nproperty double z\n"
+                    "end_header\n";
+  ply += bigEndian<std::uint8_t>(3) + bigEndian<std::uint32_t>(2) + bigEndian<std::uint32_t>(0) +
+         bigEndian<std::uint32_t>(1) + bigEndian<std::int16_t>(-4);
+  for (const double v : {0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 2.5, 0.0}) ply += bigEndian(v);
+  const TriangleMesh m = loadMesh(write("be.ply", ply));
+  EXPECT_EQ(m.vertices, (std::vector<Eigen::Vector3f>{{0, 0, 0}, {1, 0, 0}, {0, 2.5f, 0}}));
+  EXPECT_EQ(m.triangles, (std::vector<std::array<int, 3>>{{2, 0, 1}}));
+}
+
+TEST_F(PointIo, OffStlAndVtkByHand)
+{
+  const std::string off = write("mesh.off", "OFF\n# comment\n4 2 0\n0 0 0\n1 0 0\n1 1 0\n0 1 0\n"
+                                            "3 0 1 2\n4 0 1 2 3 255 0 0\n");
+  EXPECT_TRUE(hasFaces(off));
+  EXPECT_EQ(loadMesh(off).triangles, (std::vector<std::array<int, 3>>{{0, 1, 2}, {0, 1, 2}, {0, 2, 3}}));
+  EXPECT_FALSE(hasFaces(write("points.off", "OFF\n1 0 0\n1 2 3\n")));
+
+  const TriangleMesh stl = loadMesh(write("two.stl",
+                                          "solid two\n facet normal 0 0 1\n  outer loop\n   vertex 0 0 0\n"
+                                          "   vertex 1 0 0\n   vertex 1 1 0\n  endloop\n endfacet\n"
+                                          " facet normal 0 0 1\n  outer loop\n   vertex 0 0 0\n   vertex 1 1 0\n"
+                                          "   vertex -0 1 0\n  endloop\n endfacet\nendsolid two\n"));
+  EXPECT_EQ(stl.vertices.size(), 4u);
+  EXPECT_EQ(stl.triangles, (std::vector<std::array<int, 3>>{{0, 1, 2}, {0, 2, 3}}));
+
+  // VTK 5.x layout, a triangle strip, and attributes that are not read.
+  const TriangleMesh vtk = loadMesh(write("new.vtk",
+                                          "# vtk DataFile Version 5.1\nvtk output\nASCII\nDATASET POLYDATA\n"
+                                          "POINTS 4 float\n0 0 0 1 0 0\n1 1 0 0 1 0\n"
+                                          "POLYGONS 2 3\nOFFSETS vtktypeint64\n0 3\nCONNECTIVITY vtktypeint64\n0 1 2\n"
+                                          "TRIANGLE_STRIPS 2 4\nOFFSETS vtktypeint64\n0 4\nCONNECTIVITY vtktypeint64\n"
+                                          "0 1 3 2\nPOINT_DATA 4\nSCALARS s float\n"
+                                          "LOOKUP_TABLE default\n1 2 3 4\n"));
+  EXPECT_EQ(vtk.triangles, (std::vector<std::array<int, 3>>{{0, 1, 2}, {0, 1, 3}, {3, 1, 2}}));
+}
+
+TEST_F(PointIo, EveryBadMeshThrowsIoErrorNamingTheFile)
+{
+  expectMeshError(path("missing.obj"), "no such file");
+  fs::create_directory(path("dir.stl"));
+  expectMeshError(path("dir.stl"), "directory");
+  expectMeshError(write("mesh.xyz", "1 2 3\n"), "unknown extension '.xyz'");
+  std::mt19937 gen(7);
+  std::string garbage(4096, '\0');
+  for (char& ch : garbage) ch = static_cast<char>(gen());
+  for (const std::string ext : {".ply", ".obj", ".off", ".stl", ".vtk"}) {
+    expectMeshError(write("empty" + ext, ""), "empty");
+    expectMeshError(write("garbage" + ext, garbage));
+    expectMeshError(write("text" + ext, "hello, this is\njust text\n"));
+  }
+
+  // Truncated data.
+  const std::string ply_header = "ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\n"
+                                 "property float y\nproperty float z\nelement face 2\n"
+                                 "property list uchar int vertex_indices\nend_header\n";
+  std::string ply = ply_header;
+  for (int i = 0; i < 9; ++i) ply += littleEndian(static_cast<float>(i % 2));
+  ply += littleEndian<std::uint8_t>(3) + littleEndian(0) + littleEndian(1) + littleEndian(2);
+  expectMeshError(write("short.ply", ply + littleEndian<std::uint8_t>(3) + littleEndian(0)), "truncated");
+  expectMeshError(write("short.off", "OFF\n3 2 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n"), "truncated");
+  expectMeshError(write("short_face.off", "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1\n"), "line 6");
+  std::string stl(80, ' ');
+  stl += littleEndian<std::uint32_t>(2) + std::string(50, '\0');
+  expectMeshError(write("short.stl", stl), "truncated");
+  expectMeshError(write("short_ascii.stl", "solid x\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\n"), "truncated");
+  const std::string vtk_header = "# vtk DataFile Version 3.0\nt\nASCII\nDATASET POLYDATA\n";
+  expectMeshError(write("short.vtk", vtk_header + "POINTS 3 float\n0 0 0 1 0 0 1\n"), "truncated");
+  expectMeshError(write("short_poly.vtk", vtk_header + "POINTS 3 float\n0 0 0 1 0 0 1 1 0\nPOLYGONS 1 4\n3 0 1\n"),
+                  "truncated");
+
+  // Indices out of range.
+  expectMeshError(write("range.ply", ply + littleEndian<std::uint8_t>(3) + littleEndian(0) + littleEndian(1) +
+                                         littleEndian(3)),
+                  "vertex 3");
+  expectMeshError(write("negative.ply", ply + littleEndian<std::uint8_t>(3) + littleEndian(0) + littleEndian(1) +
+                                            littleEndian(-1)),
+                  "out of range");
+  expectMeshError(write("range.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 4\n"), "vertex 3");
+  expectMeshError(write("negative.obj", "v 0 0 0\nv 1 0 0\nf 1 2 -3\n"), "line 3");
+  expectMeshError(write("zero.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 0 1 2\n"), "line 4");
+  expectMeshError(write("range.off", "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 5\n"), "vertex 5");
+  expectMeshError(write("range.vtk", vtk_header + "POINTS 3 float\n0 0 0 1 0 0 1 1 0\nPOLYGONS 1 4\n3 0 1 9\n"),
+                  "vertex 9");
+
+  // Huge declared counts that the file cannot hold: an error, quickly and without a huge allocation.
+  std::string huge_ply = ply_header;
+  huge_ply.replace(huge_ply.find("face 2"), 6, "face 999999999999");
+  expectMeshError(write("huge.ply", huge_ply + std::string(36, '\0') + littleEndian<std::uint8_t>(3)), "truncated");
+  expectMeshError(write("huge.off", "OFF\n3 999999999999 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n"), "truncated");
+  expectMeshError(write("huge_vertices.off", "OFF\n999999999999 1 0\n0 0 0\n"), "truncated");
+  std::string huge_stl(80, ' ');
+  huge_stl += littleEndian<std::uint32_t>(0xffffffffu) + std::string(100, '\0');
+  expectMeshError(write("huge.stl", huge_stl), "truncated");
+  expectMeshError(write("huge.vtk", vtk_header + "POINTS 999999999999 float\n0 0 0\n"), "truncated");
+  expectMeshError(write("huge_poly.vtk", vtk_header + "POINTS 3 float\n0 0 0 1 0 0 1 1 0\nPOLYGONS 999999999999 "
+                                                      "999999999999\n3 0 1 2\n"),
+                  "truncated");
+  expectMeshError(write("huge_cell.vtk", vtk_header + "POINTS 3 float\n0 0 0 1 0 0 1 1 0\nPOLYGONS 1 999999999999\n"
+                                                      "999999999998 0 1 2\n"),
+                  "truncated");
+
+  // No triangle.
+  savePoints(path("cloud.ply"), smallCloud());
+  expectMeshError(path("cloud.ply"), "no triangle");
+  expectMeshError(write("points.off", "OFF\n3 0 0\n0 0 0\n1 0 0\n0 1 0\n"), "no triangle");
+  expectMeshError(write("points.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nl 1 2\n"), "no triangle");
+  expectMeshError(write("line.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2\n"), "no triangle");
+  expectMeshError(write("empty.stl.stl", std::string(80, ' ') + littleEndian<std::uint32_t>(0)), "no triangle");
+  expectMeshError(write("points.vtk", vtk_header + "POINTS 3 float\n0 0 0 1 0 0 1 1 0\n"), "no triangle");
+
+  // Other malformed content.
+  expectMeshError(write("nan.obj", "v 0 0 0\nv nan 0 0\nv 0 1 0\nf 1 2 3\n"), "not finite");
+  expectMeshError(write("badv.obj", "v 0 0\n"), "line 1");
+  expectMeshError(write("binary.vtk", "# vtk DataFile Version 3.0\nt\nBINARY\nDATASET POLYDATA\n"), "binary");
+  expectMeshError(write("grid.vtk", "# vtk DataFile Version 3.0\nt\nASCII\nDATASET UNSTRUCTURED_GRID\n"), "POLYDATA");
+  expectMeshError(write("noidx.ply", "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
+                                     "property float z\nelement face 1\nproperty list uchar int corners\nend_header\n"
+                                     "0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n"),
+                  "vertex_indices");
+  expectMeshError(write("badface.ply", "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
+                                       "property float z\nelement face 1\nproperty list uchar int vertex_indices\n"
+                                       "end_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1.5 2\n"),
+                  "line 13");
+}
+
 }  // namespace
 }  // namespace bayesmesh

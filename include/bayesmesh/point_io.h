@@ -1,6 +1,7 @@
 #pragma once
 
 #include <array>
+#include <functional>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -52,5 +53,32 @@ void checkWritable(const std::string& path, const std::vector<std::string>& allo
 // by extension, through a temporary file renamed over `path`. Throws IoError.
 void saveMesh(const std::string& path, const std::vector<Eigen::Vector3f>& vertices,
               const std::vector<Eigen::Vector3f>& normals, const std::vector<std::array<int, 3>>& triangles);
+
+struct TriangleMesh {
+  std::vector<Eigen::Vector3f> vertices;
+  std::vector<std::array<int, 3>> triangles;  // 0-based vertex indices
+};
+
+// Reads a triangle mesh, by extension (case-insensitive): .ply (ascii, binary little and big endian; the `face`
+// element's `vertex_indices` or `vertex_index` list, other properties and elements skipped), .obj (v and f lines,
+// f a, a/t, a//n, a/t/n, negative indices), .off (ASCII), .stl (binary and ASCII; corners at exactly the same
+// position merged into one vertex) and legacy ASCII .vtk POLYDATA (POINTS and POLYGONS or TRIANGLE_STRIPS, classic
+// or 5.x OFFSETS/CONNECTIVITY layout): everything saveMesh writes. Polygons are fan-triangulated; faces of fewer
+// than 3 vertices are skipped. All vertices are kept, in file order. Throws IoError with a one-line message when
+// the file is missing, a directory, empty, malformed or truncated, has an unknown extension, a non-finite vertex,
+// an index out of range, or no triangle.
+TriangleMesh loadMesh(const std::string& path);
+
+// Whether `path` is a mesh for loadMesh rather than a cloud for loadPoints: always for .obj, .stl and .vtk (the
+// file is not read), for .ply when it declares a non-empty `face` element, for .off when its face count is not 0;
+// false for other extensions. Throws IoError when a .ply or .off cannot be read or its header is malformed.
+bool hasFaces(const std::string& path);
+
+// The temporary-file pattern of savePoints and saveMesh for other writers: checks `path` as checkWritable does,
+// calls `write` with the name of a new empty file in the same directory, and renames that file over `path` once
+// `write` returns. If `write` throws, the temporary file is removed and IoError "cannot write '<path>': <what>"
+// is thrown; an existing `path` is left untouched.
+void writeThroughTempFile(const std::string& path, const std::vector<std::string>& allowed_extensions,
+                          const std::function<void(const std::string& temporary_path)>& write);
 
 }  // namespace bayesmesh
