@@ -49,10 +49,14 @@ target_compile_definitions(bayesmesh PUBLIC ${PCL_DEFINITIONS})
 target_compile_options(bayesmesh PRIVATE -Wall -Wextra)
 set_target_properties(bayesmesh PROPERTIES POSITION_INDEPENDENT_CODE ON)
 
-# Synthetic shapes with a known true surface: ground truth for the tests, input for the benchmark apps.
-add_library(bayesmesh_synthetic STATIC test/support/synthetic_shapes.cpp)
-target_include_directories(bayesmesh_synthetic PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/test/support)
-target_link_libraries(bayesmesh_synthetic PUBLIC pcl_common)
+# Test support: synthetic shapes with a known true surface, mesh accuracy against a ground truth, and PCL's
+# peers (SOR, MLS, greedy triangulation, Poisson), shared by the tests and the benchmark/comparison apps.
+add_library(bayesmesh_support STATIC
+  test/support/synthetic_shapes.cpp
+  test/support/mesh_evaluation.cpp
+  test/support/pcl_peers.cpp)
+target_include_directories(bayesmesh_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/test/support)
+target_link_libraries(bayesmesh_support PUBLIC bayesmesh pcl_common pcl_kdtree pcl_search pcl_filters pcl_surface)
 
 if(BAYESMESH_BUILD_APPS)
   add_subdirectory(apps)

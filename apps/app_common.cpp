@@ -117,9 +117,20 @@ int run (const std::function<int ()> &body)
 
 double peakMemoryBytes ()
 {
+  // VmHWM rather than getrusage: it follows resetPeakMemory ().
+  std::ifstream status ("/proc/self/status");
+  std::string line;
+  while (std::getline (status, line))
+    if (line.rfind ("VmHWM:", 0) == 0)
+      return std::strtod (line.c_str () + 6, nullptr) * 1024.0;  // kB
   rusage usage{};
   getrusage (RUSAGE_SELF, &usage);
   return static_cast<double> (usage.ru_maxrss) * 1024.0;  // Linux reports KiB
+}
+
+void resetPeakMemory ()
+{
+  std::ofstream ("/proc/self/clear_refs") << "5";
 }
 
 double currentMemoryBytes ()

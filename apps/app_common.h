@@ -55,6 +55,8 @@ int run (const std::function<int ()> &body);
 /** Peak resident memory of this process so far, and the current one, in bytes. */
 double peakMemoryBytes ();
 double currentMemoryBytes ();
+/** Restarts the peak at the current use (Linux /proc/self/clear_refs), to measure one stage's peak. */
+void resetPeakMemory ();
 
 class Stopwatch
 {

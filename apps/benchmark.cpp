@@ -4,8 +4,9 @@
 
 #include <bayesmesh/bayesian_shrink.h>
 #include <bayesmesh/point_io.h>
+#include <bayesmesh/sphere_cover_mesher.h>
 
-#include <synthetic_shapes.h>
+#include "synthetic_input.h"
 
 #include <cstdio>
 
@@ -13,14 +14,13 @@ using namespace bayesmesh;
 
 int main (int argc, char **argv)
 {
-  const std::vector<app::Option> options = {
-      {"-stages", "filter|shrink", "filter only, or filter + shrink (weights inside) + final filter", "shrink"},
-      {"-shape", "NAME", "synthetic input when no file is given: sphere|box|cylinder|torus|plane", "box"},
-      {"-n", "N", "synthetic points", "1000000"},
-      {"-noise", "F", "synthetic Gaussian noise, fraction of the diagonal", "0.01"},
-      {"-outliers", "F", "synthetic uniform outliers, fraction of the points", "0.1"},
+  std::vector<app::Option> options = {
+      {"-stages", "filter|shrink|mesh", "filter only; filter + shrink (weights inside) + final filter; all of "
+                                        "that + the mesher", "shrink"},
       {"-threads", "N", "OpenMP threads, 0 = all cores", "0"},
   };
+  for (const auto &o : app::syntheticOptions ("1000000", "0.01", "0.1"))
+    options.push_back (o);
   return app::run ([&] {
     const app::Arguments args (argc, argv, options);
     if (args.help ())
@@ -32,19 +32,15 @@ int main (int argc, char **argv)
       return 0;
     }
     const std::string stages = args.text ("-stages", "shrink");
-    if (stages != "filter" && stages != "shrink")
-      throw std::runtime_error ("-stages takes filter or shrink");
+    if (stages != "filter" && stages != "shrink" && stages != "mesh")
+      throw std::runtime_error ("-stages takes filter, shrink or mesh");
     const int threads = args.integer ("-threads", 0);
 
     auto cloud = std::make_shared<pcl::PointCloud<pcl::PointXYZ>> ();
     std::string source;
     if (args.positional ().empty ())
     {
-      test::SampleOptions o;
-      o.shape = test::shapeFromName (args.text ("-shape", "box"));
-      o.num_points = static_cast<std::size_t> (args.number ("-n", 1e6));
-      o.noise = args.number ("-noise", 0.01);
-      o.outlier_fraction = args.number ("-outliers", 0.1);
+      const test::SampleOptions o = app::syntheticInput (args, 1e6, 0.01, 0.1);
       cloud = test::sampleShape (o).cloud;
       source = std::string ("synthetic ") + test::shapeName (o.shape);
     }
@@ -69,14 +65,15 @@ int main (int argc, char **argv)
     std::printf ("density filter   %.3f s: sigma %.6g, removed %zu\n", filtered.seconds, filtered.sigma,
                  filtered.removed);
     memory ();
-    if (stages == "shrink")
+    if (stages != "filter")
     {
       app::Stopwatch watch;
       BayesianShrink<pcl::PointXYZ> shrink;
       shrink.setNumberOfThreads (threads);
       shrink.setDensities (filtered.densities, filtered.sigma);
       shrink.setInputCloud (filtered.cloud);
-      pcl::PointCloud<PointWeighted> result;
+      auto shrunk = std::make_shared<pcl::PointCloud<PointWeighted>> ();
+      pcl::PointCloud<PointWeighted> &result = *shrunk;
       shrink.process (result);
       std::printf ("shrink           %.3f s: %d iterations (%s), final filter removed %zu, %zu points left\n",
                    watch.seconds (), shrink.getIterations (), shrink.hasConverged () ? "converged" : "NOT converged",
@@ -85,6 +82,24 @@ int main (int argc, char **argv)
       std::printf ("  of which: neighbour graph %.3f s, PCA frames and weights %.3f s, updates %.3f s, final filter "
                    "%.3f s\n", t.graph, t.frames, t.updates, t.final_filter);
       memory ();
+      if (stages == "mesh")
+      {
+        // The mesher's own peak, above what the process held when it started (the clouds before it).
+        const double held = app::currentMemoryBytes ();
+        app::resetPeakMemory ();
+        app::Stopwatch mesh_watch;
+        SphereCoverMesher<PointWeighted> mesher;
+        mesher.setInputCloud (shrunk);
+        pcl::PointCloud<PointWeighted> vertices;
+        std::vector<pcl::Vertices> polygons;
+        mesher.reconstruct (vertices, polygons);
+        std::printf ("mesh             %.3f s: %zu spheres, %zu vertices, %zu triangles, %zu holes filled, %zu left\n",
+                     mesh_watch.seconds (), mesher.getNumberOfSpheres (), vertices.size (), polygons.size (),
+                     mesher.getHolesFilled (), mesher.getHolesLeft ());
+        std::printf ("  peak during the mesher %s, %s above what the process held before it\n",
+                     app::formatBytes (app::peakMemoryBytes ()).c_str (),
+                     app::formatBytes (app::peakMemoryBytes () - held).c_str ());
+      }
     }
     std::printf ("wall time        %.3f s\n", total.seconds ());
     return 0;

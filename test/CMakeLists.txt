@@ -3,7 +3,7 @@ include(GoogleTest)
 
 function(bayesmesh_add_test name)
   add_executable(${name} ${name}.cpp)
-  target_link_libraries(${name} PRIVATE bayesmesh bayesmesh_synthetic GTest::gtest_main)
+  target_link_libraries(${name} PRIVATE bayesmesh bayesmesh_support GTest::gtest_main)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
 endfunction()
 
@@ -15,6 +15,7 @@ bayesmesh_add_test(test_bayesian_shrink)
 bayesmesh_add_test(test_sphere_cover)
 bayesmesh_add_test(test_sphere_cover_mesher)
 bayesmesh_add_test(test_pipeline)
+bayesmesh_add_test(test_mesh_evaluation)
 
 # find_package(bayesmesh) from an install tree, as a downstream app does.
 add_test(NAME downstream_package
@@ -27,7 +28,7 @@ if(BAYESMESH_BUILD_APPS)
   bayesmesh_add_test(test_apps)
   target_compile_definitions(test_apps PRIVATE BAYESMESH_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
   add_dependencies(test_apps bayesmesh_density_filter bayesmesh_weights bayesmesh_shrink bayesmesh_mesh
-                   bayesmesh_reconstruct bayesmesh_render)
+                   bayesmesh_reconstruct bayesmesh_render bayesmesh_compare)
   # bayesmesh_render's pictures are read back with VTK's PNG reader.
   target_compile_definitions(test_apps PRIVATE BAYESMESH_DATA_DIR="${CMAKE_SOURCE_DIR}/test/data")
   target_link_libraries(test_apps PRIVATE VTK::IOImage)

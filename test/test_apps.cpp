@@ -313,3 +313,34 @@ TEST_F (Apps, RenderDrawsCloudsAndMeshesWithoutADisplay)
   EXPECT_FALSE (fs::exists (path ("bad.png")));
   EXPECT_FALSE (fs::exists (path ("bad.jpg")));
 }
+
+TEST_F (Apps, CompareRunsEveryMethodOnASyntheticShape)
+{
+  EXPECT_EQ (run ("bayesmesh_compare", "-h").code, 0);
+  EXPECT_EQ (run ("bayesmesh_compare", "").code, 1);
+  EXPECT_EQ (run ("bayesmesh_compare", path ("missing.ply")).code, 1);
+  EXPECT_EQ (run ("bayesmesh_compare", "-shape box -methods bogus").code, 1);
+  const std::string blocker = write ("file", "x");  // a file where the output directory should be
+  EXPECT_EQ (run ("bayesmesh_compare", "-shape sphere -n 3000 -out " + blocker).code, 1);
+
+  const std::string out = path ("cmp");
+  const Result r = run ("bayesmesh_compare", "-shape sphere -n 20000 -depth 6 -out " + out);
+  ASSERT_EQ (r.code, 0) << r.output;
+  for (const char *row : {"| bayesmesh |", "| PCL SOR + MLS + greedy |", "| PCL SOR + MLS + Poisson 6 |"})
+    EXPECT_NE (r.output.find (row), std::string::npos) << row << "\n" << r.output;
+  EXPECT_NE (r.output.find ("F-score"), std::string::npos) << "the ground truth's columns";
+  std::ifstream csv (fs::path (out) / "compare.csv");
+  int lines = 0;
+  for (std::string line; std::getline (csv, line);)
+    ++lines;
+  EXPECT_EQ (lines, 4);  // the header and three methods
+  for (const char *mesh : {"bayesmesh.ply", "pcl_sor___mls___greedy.ply", "pcl_sor___mls___poisson_6.ply"})
+    EXPECT_TRUE (fs::exists (fs::path (out) / mesh)) << mesh;
+
+  // A ground-truth mesh from a file: ours meshed from a cloud sampled on it scores highly against it.
+  const std::string gt = (fs::path (out) / "bayesmesh.ply").string ();
+  const Result g = run ("bayesmesh_compare", path ("cmp/pcl_sor___mls___greedy.ply") + " -gt " + gt +
+                                                 " -methods bayesmesh");
+  EXPECT_EQ (g.code, 0) << g.output;
+  EXPECT_NE (g.output.find ("completeness"), std::string::npos) << g.output;
+}

@@ -4,10 +4,10 @@
 #include <bayesmesh/neighbours.h>
 
 #include <pipeline.h>
+#include <pcl_peers.h>
 #include <synthetic_shapes.h>
 
 #include <pcl/common/io.h>
-#include <pcl/surface/mls.h>
 
 #include <gtest/gtest.h>
 
@@ -70,32 +70,6 @@ Accuracy accuracy (const CloudT &cloud, Shape shape)
           d[d.size () * 99 / 100] / diag};
 }
 
-double meanSpacing (const Cloud &cloud)
-{
-  std::vector<float> xyz;
-  for (const auto &p : cloud)
-    xyz.insert (xyz.end (), {p.x, p.y, p.z});
-  double sum = 0.0;
-  forEachNearestNeighbours (xyz, 1, 0, [&] (std::size_t, const int *, const float *d2, int count) {
-    sum += count ? std::sqrt (d2[0]) : 0.0;
-  });
-  return sum / cloud.size ();
-}
-
-// PCL's peer: MovingLeastSquares, polynomial order 2, radius 6 x the mean spacing.
-pcl::PointCloud<pcl::PointNormal> movingLeastSquares (const Cloud::ConstPtr &cloud)
-{
-  pcl::MovingLeastSquares<pcl::PointXYZ, pcl::PointNormal> mls;
-  mls.setInputCloud (cloud);
-  mls.setPolynomialOrder (2);
-  mls.setSearchRadius (6.0 * meanSpacing (*cloud));
-  mls.setComputeNormals (true);
-  mls.setNumberOfThreads (2);
-  pcl::PointCloud<pcl::PointNormal> out;
-  mls.process (out);
-  return out;
-}
-
 }  // namespace
 
 TEST (BayesianShrink, BoxBeatsMovingLeastSquaresAndKeepsEdges)
@@ -104,7 +78,7 @@ TEST (BayesianShrink, BoxBeatsMovingLeastSquaresAndKeepsEdges)
   BayesianShrink<pcl::PointXYZ> shrink;
   const auto ours = accuracy (pipeline (s.cloud, shrink), Shape::Box);
   const auto input = accuracy (*s.cloud, Shape::Box);
-  const auto mls = accuracy (movingLeastSquares (s.cloud), Shape::Box);
+  const auto mls = accuracy (*test::movingLeastSquares (s.cloud, 2), Shape::Box);
   RecordProperty ("rms_input", std::to_string (input.rms));
   RecordProperty ("rms_ours", std::to_string (ours.rms));
   RecordProperty ("rms_mls", std::to_string (mls.rms));

@@ -2,8 +2,11 @@
 #include <bayesmesh/bayesian_shrink.h>
 #include <bayesmesh/density_outlier_filter.h>
 #include <bayesmesh/mesh_checks.h>
+#include <bayesmesh/pipeline.h>
 #include <bayesmesh/sphere_cover_mesher.h>
 
+#include <mesh_evaluation.h>
+#include <pcl_peers.h>
 #include <pipeline.h>
 #include <synthetic_shapes.h>
 
@@ -100,6 +103,32 @@ TEST (SphereCoverMesher, ClosedManifoldOnEveryShape)
         worst = std::max (worst, test::distanceToSurface (shape, v.cast<double> ()));
       EXPECT_LT (worst, 0.01 * test::diagonal (shape)) << what;
     }
+}
+
+TEST (SphereCoverMesher, FScoreAtLeastPclGreedyAndPoisson)
+{
+  // The issue's comparison: PCL's meshers on PCL's MLS output (Poisson with oriented normals, depth 9), against
+  // the whole bayesmesh pipeline, on the same noisy box with outliers.
+  const auto s = sample (Shape::Box, 100000, 3);
+  const auto truth = test::syntheticTruth (Shape::Box);
+  test::EvaluationOptions eo;
+  eo.samples = 100000;
+  Pipeline pipeline;
+  const TriangleMeshData ours = pipeline.reconstruct (s.cloud);
+  const test::PeerMesh greedy = test::pclGreedyChain (s.cloud, 2);
+  const test::PeerMesh poisson = test::pclPoissonChain (s.cloud, 2, 9);
+  const test::MeshAccuracy a = test::evaluateMesh (*truth, ours.vertices, ours.triangles, eo);
+  const test::MeshAccuracy g = test::evaluateMesh (*truth, greedy.vertices, greedy.triangles, eo);
+  const test::MeshAccuracy p = test::evaluateMesh (*truth, poisson.vertices, poisson.triangles, eo);
+  std::printf ("F-score @0.5%%: ours %.4f, greedy %.4f, Poisson %.4f; edge normal error: ours %.1f, greedy %.1f, "
+               "Poisson %.1f deg\n", a.fscore, g.fscore, p.fscore, a.edge_normal_error, g.edge_normal_error,
+               p.edge_normal_error);
+  EXPECT_GE (a.fscore, g.fscore);
+  EXPECT_GE (a.fscore, p.fscore);
+  EXPECT_GT (a.fscore, 0.98);
+  // Greedy triangulation leaves what the issue says it does; ours is closed.
+  EXPECT_GT (checkMesh (greedy.vertices, greedy.triangles).boundary_edges, 1000u);
+  EXPECT_EQ (checkMesh (ours.vertices, ours.triangles).boundary_edges, 0u);
 }
 
 TEST (SphereCoverMesher, ToleranceControlsTheTriangleCount)

@@ -1,0 +1,32 @@
+#pragma once
+// The synthetic-shape input of the benchmark apps (-shape, -n, -noise, -outliers, -seed), in one place.
+#include "app_common.h"
+
+#include <synthetic_shapes.h>
+
+namespace bayesmesh::app {
+
+inline std::vector<Option> syntheticOptions (const std::string &n, const std::string &noise, const std::string &outliers)
+{
+  return {{"-shape", "NAME", "synthetic input when no file is given: sphere|box|cylinder|torus|plane", "box"},
+          {"-n", "N", "synthetic points", n},
+          {"-noise", "F", "synthetic Gaussian noise, fraction of the diagonal", noise},
+          {"-outliers", "F", "synthetic uniform outliers, fraction of the points", outliers},
+          {"-seed", "N", "synthetic sampling seed", "1"}};
+}
+
+inline test::SampleOptions syntheticInput (const Arguments &args, double n, double noise, double outliers)
+{
+  test::SampleOptions o;
+  o.shape = test::shapeFromName (args.text ("-shape", "box"));
+  const double count = args.number ("-n", n);
+  if (!(count >= 1.0 && count <= 1e9))
+    throw std::runtime_error ("-n must be between 1 and 1e9");
+  o.num_points = static_cast<std::size_t> (count);
+  o.noise = args.number ("-noise", noise);
+  o.outlier_fraction = args.number ("-outliers", outliers);
+  o.seed = static_cast<std::uint64_t> (args.integer ("-seed", 1));
+  return o;
+}
+
+}  // namespace bayesmesh::app
