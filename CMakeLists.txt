@@ -30,6 +30,7 @@ add_library(bayesmesh
   src/bayesian_shrink.cpp
   src/sphere_cover.cpp
   src/sphere_cover_mesh.cpp
+  src/mesh_sharpening.cpp
   src/mesh_checks.cpp
   src/sphere_cover_mesher.cpp
   src/pipeline.cpp

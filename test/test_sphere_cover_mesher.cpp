@@ -126,6 +126,10 @@ TEST (SphereCoverMesher, FScoreAtLeastPclGreedyAndPoisson)
   EXPECT_GE (a.fscore, g.fscore);
   EXPECT_GE (a.fscore, p.fscore);
   EXPECT_GT (a.fscore, 0.98);
+  // Sharp edges: the normals of the triangles within 1 % of the diagonal of an edge (measured: ours 8.9 degrees,
+  // greedy 35.2, Poisson 30.4).
+  EXPECT_LE (a.edge_normal_error, 0.5 * g.edge_normal_error);
+  EXPECT_LT (a.edge_normal_error, p.edge_normal_error);
   // Greedy triangulation leaves what the issue says it does; ours is closed.
   EXPECT_GT (checkMesh (greedy.vertices, greedy.triangles).boundary_edges, 1000u);
   EXPECT_EQ (checkMesh (ours.vertices, ours.triangles).boundary_edges, 0u);

@@ -45,6 +45,7 @@ namespace bayesmesh {
 struct CoverMeshOptions
 {
   int max_hole_edges = 200;  // boundary loops of at most this many edges are filled
+  bool sharpen_creases = true;  // sharpenCreases (mesh_sharpening.h) before the self-intersection check
 };
 
 struct CoverMesh
@@ -63,8 +64,9 @@ struct CoverMesh
   * than two triangles and vertices whose triangles are not one fan keep the triangles that pass the normal test
   * D = |n . N| >= 0.8 of (16)-(17) and are fairest by (18); triangles are oriented consistently (folds removed),
   * holes up to max_hole_edges are filled by ear clipping (the border of an open surface is told from a hole by
-  * the way its loop turns), slivers and unused vertices are dropped, and closed components face outward.
-  * Not checked yet: self-intersections. */
+  * the way its loop turns), creases are sharpened (mesh_sharpening.h), triangles that cut each other are removed
+  * and their holes refilled (three rounds; a few pairs can remain on sharp-edged shapes), slivers and unused
+  * vertices are dropped, and closed components face outward. */
 CoverMesh meshSphereCover (const std::vector<Eigen::Vector3f> &points, const std::vector<CoverSphere> &spheres,
                            const CoverMeshOptions &options);
 
