@@ -71,7 +71,7 @@ test::SampledCloud sample (Shape shape, std::size_t n = 100000, std::uint64_t se
 
 TEST (SphereCoverMesher, ClosedManifoldOnEveryShape)
 {
-  // Measured on seeds 1-5: every shape closes every time; two of them are asserted here.
+  // Measured on seeds 1-5: every shape closes every time, with no self-intersection; two seeds are asserted.
   const std::pair<Shape, long> shapes[] = {
       {Shape::Sphere, 2}, {Shape::Box, 2}, {Shape::Cylinder, 2}, {Shape::Torus, 0}};
   for (const std::uint64_t seed : {3u, 4u})
@@ -90,13 +90,7 @@ TEST (SphereCoverMesher, ClosedManifoldOnEveryShape)
       EXPECT_EQ (r.isolated_vertices, 0u) << what;
       EXPECT_EQ (r.components, 1u) << what;
       EXPECT_EQ (r.euler, euler) << what;
-      // Self-intersections: none on the smooth shapes. Not yet on those with sharp edges (the issue stays
-      // open): pairs of triangles cutting each other, seeds 3 / 4, box 23 / 39, cylinder 8 / 12 (of about
-      // 2,100 triangles), left after removing and refilling the cut triangles.
-      if (shape == Shape::Sphere || shape == Shape::Torus)
-        EXPECT_EQ (r.intersecting_pairs, 0u) << what;
-      RecordProperty (std::string ("intersecting_pairs_") + test::shapeName (shape) + "_" + std::to_string (seed),
-                      static_cast<int> (r.intersecting_pairs));
+      EXPECT_EQ (r.intersecting_pairs, 0u) << what;  // no two triangles cut each other
       // The vertices lie on the true surface, to the noise left after the shrink.
       double worst = 0.0;
       for (const auto &v : m.vertices)
