@@ -217,9 +217,17 @@ MeshResult meshAndWrite (const pcl::PointCloud<PointWeighted>::ConstPtr &cloud, 
   result.report = checkMesh (v, t);
   result.spheres = mesher.getNumberOfSpheres ();
   result.holes_filled = mesher.getHolesFilled ();
-  result.holes_left = mesher.getHolesLeft ();
+  result.holes_over_limit = mesher.getHolesOverLimit ();
+  result.open_borders = mesher.getOpenBorders ();
+  result.holes_unfilled = mesher.getHolesUnfilled ();
   saveMesh (path, v, n, t);
   return result;
+}
+
+std::string describeHoles (std::size_t filled, std::size_t over_limit, std::size_t open_borders, std::size_t unfilled)
+{
+  return std::to_string (filled) + " holes filled; open: " + std::to_string (over_limit) + " over -max_hole, " +
+         std::to_string (open_borders) + " open borders, " + std::to_string (unfilled) + " not fillable";
 }
 
 void progress (const std::string &stage, const std::string &message, const Stopwatch &since)

@@ -38,10 +38,11 @@ int main (int argc, char **argv)
     app::Stopwatch mesh_time;
     const app::MeshResult m = app::meshAndWrite (cloud, tolerance, args.integer ("-max_hole", 200), out);
     const MeshReport &r = m.report;
-    std::printf ("mesh: %zu spheres, %zu vertices, %zu triangles, %zu holes filled, %zu left open, "
-                 "%zu boundary edges, %zu non-manifold edges, %zu components, Euler %ld, %.3f s\n",
-                 m.spheres, r.vertices, r.triangles, m.holes_filled, m.holes_left, r.boundary_edges,
-                 r.non_manifold_edges, r.components, r.euler, mesh_time.seconds ());
+    std::printf ("mesh: %zu spheres, %zu vertices, %zu triangles, %zu boundary edges, %zu non-manifold edges, "
+                 "%zu components, Euler %ld, %zu self-intersecting pairs, %.3f s\n%s\n",
+                 m.spheres, r.vertices, r.triangles, r.boundary_edges, r.non_manifold_edges, r.components, r.euler,
+                 r.intersecting_pairs, mesh_time.seconds (),
+                 app::describeHoles (m.holes_filled, m.holes_over_limit, m.open_borders, m.holes_unfilled).c_str ());
     std::printf ("wrote %s\n", out.c_str ());
     return 0;
   });

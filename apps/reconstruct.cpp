@@ -101,12 +101,13 @@ int main (int argc, char **argv)
 
     const PipelineReport &r = pipeline.getReport ();
     std::printf ("%zu points -> %zu after the filter -> %zu shrunk (%d iterations%s) -> %zu vertices, %zu triangles\n"
-                 "mesh: %zu boundary edges, %zu non-manifold edges, %zu components, Euler %ld, %zu holes filled, "
-                 "%zu left open\n"
+                 "mesh: %zu boundary edges, %zu non-manifold edges, %zu components, Euler %ld, %zu self-intersecting "
+                 "pairs; %s\n"
                  "time: filter %.2f s, shrink %.2f s, mesh %.2f s, total %.2f s; peak memory %s; wrote %s\n",
                  r.input_points, r.filtered_points, r.shrunk_points, r.iterations,
                  r.converged ? "" : ", not converged", r.mesh.vertices, r.mesh.triangles, r.mesh.boundary_edges,
-                 r.mesh.non_manifold_edges, r.mesh.components, r.mesh.euler, r.holes_filled, r.holes_left,
+                 r.mesh.non_manifold_edges, r.mesh.components, r.mesh.euler, r.mesh.intersecting_pairs,
+                 app::describeHoles (r.holes_filled, r.holes_over_limit, r.open_borders, r.holes_unfilled).c_str (),
                  r.filter_seconds, r.shrink_seconds, r.mesh_seconds, total.seconds (),
                  app::formatBytes (app::peakMemoryBytes ()).c_str (), out.c_str ());
     return 0;

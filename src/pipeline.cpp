@@ -48,7 +48,7 @@ pcl::PolygonMesh TriangleMeshData::toPolygonMesh () const
   for (const auto &t : triangles)
   {
     pcl::Vertices polygon;
-    polygon.vertices.assign (t.begin (), t.end ());
+    polygon.vertices = {t[0], t[1], t[2]};
     mesh.polygons.push_back (polygon);
   }
   return mesh;
@@ -191,13 +191,18 @@ TriangleMeshData Pipeline::reconstruct (const pcl::PointCloud<pcl::PointXYZ>::Co
   report_.spheres = mesher.getNumberOfSpheres ();
   report_.holes_filled = mesher.getHolesFilled ();
   report_.holes_left = mesher.getHolesLeft ();
+  report_.holes_over_limit = mesher.getHolesOverLimit ();
+  report_.open_borders = mesher.getOpenBorders ();
+  report_.holes_unfilled = mesher.getHolesUnfilled ();
   report_.mesh = checkMesh (mesh.vertices, mesh.triangles);
   report_.mesh_seconds = secondsSince (mesh_start);
   report_.total_seconds = secondsSince (start);
   report (Stage::Mesh, 1.0,
           std::to_string (report_.spheres) + " spheres, " + std::to_string (report_.mesh.triangles) +
               " triangles, " + std::to_string (report_.holes_filled) + " holes filled, " +
-              std::to_string (report_.holes_left) + " left open");
+              std::to_string (report_.holes_left) + " left open (" + std::to_string (report_.holes_over_limit) +
+              " over the size limit, " + std::to_string (report_.open_borders) + " open borders, " +
+              std::to_string (report_.holes_unfilled) + " not fillable)");
   return mesh;
 }
 

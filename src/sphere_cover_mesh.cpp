@@ -101,6 +101,82 @@ private:
   std::unordered_map<std::uint64_t, std::vector<std::size_t>> by_edge_;
 };
 
+// The boundary loops, each walked against its triangles' direction (b -> a for a boundary half-edge a -> b);
+// a loop is simple when no vertex on it starts two boundary edges.
+struct BoundaryLoop
+{
+  std::vector<int> vertices;
+  bool simple = true;
+};
+
+std::vector<BoundaryLoop> boundaryLoops (const TriangleSet &tris)
+{
+  std::unordered_map<int, int> hole_next;
+  std::unordered_map<int, int> starts;
+  for (std::size_t t = 0; t < tris.size (); ++t)
+  {
+    if (!tris.alive (t))
+      continue;
+    for (int e = 0; e < 3; ++e)
+    {
+      const int a = tris[t][e], b = tris[t][(e + 1) % 3];
+      if (tris.onEdge (a, b).size () == 1)
+      {
+        hole_next[b] = a;
+        ++starts[b];
+      }
+    }
+  }
+  // Walk from the smallest unvisited start, so that the loops' order does not depend on the hash map.
+  std::vector<int> begins;
+  for (const auto &entry : hole_next)
+    begins.push_back (entry.first);
+  std::sort (begins.begin (), begins.end ());
+  std::unordered_map<int, char> walked;
+  std::vector<BoundaryLoop> loops;
+  for (const int begin : begins)
+  {
+    if (walked.count (begin))
+      continue;
+    BoundaryLoop loop;
+    int v = begin;
+    while (!walked.count (v))
+    {
+      walked[v] = 1;
+      loop.vertices.push_back (v);
+      loop.simple = loop.simple && starts[v] == 1;
+      const auto it = hole_next.find (v);
+      if (it == hole_next.end ())
+      {
+        loop.simple = false;
+        break;
+      }
+      v = it->second;
+    }
+    loop.simple = loop.simple && v == loop.vertices.front () && loop.vertices.size () >= 3;
+    loops.push_back (std::move (loop));
+  }
+  return loops;
+}
+
+// A hole or the border of an open surface? Walked against its triangles, a hole's loop turns with the surface's
+// normal (its filling faces the way its neighbours do); the outer border of an open patch turns against it, and
+// filling it would fold a second sheet over the patch. \a facing gets the neighbours' summed area normals.
+bool turnsLikeAHole (const std::vector<int> &loop, const TriangleSet &tris, const std::vector<Eigen::Vector3f> &vertex,
+                     Eigen::Vector3f &facing)
+{
+  Eigen::Vector3f turn = Eigen::Vector3f::Zero ();
+  facing = Eigen::Vector3f::Zero ();
+  for (std::size_t i = 0; i < loop.size (); ++i)
+  {
+    const int a = loop[i], b = loop[(i + 1) % loop.size ()];
+    turn += vertex[a].cross (vertex[b]);
+    for (const auto t : tris.onEdge (a, b))
+      facing += areaNormal (tris[t], vertex);
+  }
+  return loop.size () <= kAlwaysHoleEdges || turn.dot (facing) > 0.0f;
+}
+
 }  // namespace
 
 CoverMesh meshSphereCover (const std::vector<Eigen::Vector3f> &points, const std::vector<CoverSphere> &spheres,
@@ -384,67 +460,14 @@ CoverMesh meshSphereCover (const std::vector<Eigen::Vector3f> &points, const std
   orient ();   // again, now that no edge contradicts itself
 
   auto fillHoles = [&] {
-    mesh.holes_left = 0;
-    // Holes: boundary loops, walked against the triangles' direction, filled by ear clipping (fairest ear first).
-    std::unordered_map<int, int> hole_next;  // hole half-edge b -> a for each boundary half-edge a -> b
-    std::unordered_map<int, int> starts;
-    for (std::size_t t = 0; t < tris.size (); ++t)
+    // Holes: boundary loops, filled by ear clipping (fairest ear first); too long ones and open borders stay.
+    for (BoundaryLoop &boundary : boundaryLoops (tris))
     {
-      if (!tris.alive (t))
+      std::vector<int> &loop = boundary.vertices;
+      Eigen::Vector3f facing;
+      if (!boundary.simple || static_cast<int> (loop.size ()) > o.max_hole_edges ||
+          !turnsLikeAHole (loop, tris, vertex, facing))
         continue;
-      for (int e = 0; e < 3; ++e)
-      {
-        const int a = tris[t][e], b = tris[t][(e + 1) % 3];
-        if (tris.onEdge (a, b).size () == 1)
-        {
-          hole_next[b] = a;
-          ++starts[b];
-        }
-      }
-    }
-    std::unordered_map<int, char> walked;
-    for (const auto &entry : hole_next)
-    {
-      if (walked.count (entry.first))
-        continue;
-      std::vector<int> loop;
-      int v = entry.first;
-      bool simple = true;
-      while (!walked.count (v))
-      {
-        walked[v] = 1;
-        loop.push_back (v);
-        simple = simple && starts[v] == 1;
-        const auto it = hole_next.find (v);
-        if (it == hole_next.end ())
-        {
-          simple = false;
-          break;
-        }
-        v = it->second;
-      }
-      simple = simple && v == loop.front () && loop.size () >= 3;
-      if (!simple || static_cast<int> (loop.size ()) > o.max_hole_edges)
-      {
-        ++mesh.holes_left;
-        continue;
-      }
-      // A hole or the border of an open surface? Walked this way, a hole's loop turns with the surface's normal
-      // (its filling faces the way its neighbours do); the outer border of an open patch turns against it, and
-      // filling it would fold a second sheet over the patch.
-      Eigen::Vector3f turn = Eigen::Vector3f::Zero (), facing = Eigen::Vector3f::Zero ();
-      for (std::size_t i = 0; i < loop.size (); ++i)
-      {
-        const int a = loop[i], b = loop[(i + 1) % loop.size ()];
-        turn += vertex[a].cross (vertex[b]);
-        for (const auto t : tris.onEdge (a, b))
-          facing += areaNormal (tris[t], vertex);
-      }
-      if (loop.size () > kAlwaysHoleEdges && turn.dot (facing) <= 0.0f)
-      {
-        ++mesh.holes_left;
-        continue;
-      }
       // Ear clipping in the loop's plane (normal: the facing of its neighbours): an ear must be convex there and
       // hold no other loop vertex, or its triangle would cut the others; the fairest (18) such ear goes first.
       // Where none is left the fairest ear that only keeps the mesh manifold is taken.
@@ -498,8 +521,6 @@ CoverMesh meshSphereCover (const std::vector<Eigen::Vector3f> &points, const std
         tris.add ({loop[0], loop[1], loop[2]});
         ++mesh.holes_filled;
       }
-      else
-        ++mesh.holes_left;
     }
   };
   fillHoles ();
@@ -514,7 +535,25 @@ CoverMesh meshSphereCover (const std::vector<Eigen::Vector3f> &points, const std
     for (std::size_t t = 0; t < tris.size (); ++t)
       if (tris.alive (t))
         alive.push_back (tris[t]);
+    const std::vector<Eigen::Vector3f> unsharpened = vertex;
     sharpenCreases (vertex, alive);
+    // Do no harm: where moved vertices make triangles cut each other, they go back (a few rounds, as putting one
+    // back can expose its neighbour).
+    for (int round = 0; round < 4; ++round)
+    {
+      const auto pairs = findSelfIntersections (vertex, alive);
+      std::size_t restored = 0;
+      for (const auto &pr : pairs)
+        for (const auto t : {pr.first, pr.second})
+          for (const int v : alive[t])
+            if (vertex[v] != unsharpened[v])
+            {
+              vertex[v] = unsharpened[v];
+              ++restored;
+            }
+      if (restored == 0)
+        break;
+    }
     tris = TriangleSet (std::move (alive), vertex.size ());
     orient ();  // recounts the components over the new triangle ids
   }
@@ -591,6 +630,19 @@ CoverMesh meshSphereCover (const std::vector<Eigen::Vector3f> &points, const std
       if (tris.alive (t) && (component[t] < 0 || size[component[t]] < kMinComponentTriangles))
         tris.kill (t);
   }
+
+  // What stays open, and why (the apps report it).
+  for (const BoundaryLoop &boundary : boundaryLoops (tris))
+  {
+    Eigen::Vector3f facing;
+    if (boundary.simple && static_cast<int> (boundary.vertices.size ()) > o.max_hole_edges)
+      ++mesh.holes_over_limit;
+    else if (boundary.simple && !turnsLikeAHole (boundary.vertices, tris, vertex, facing))
+      ++mesh.open_borders;
+    else
+      ++mesh.holes_unfilled;
+  }
+  mesh.holes_left = mesh.holes_over_limit + mesh.open_borders + mesh.holes_unfilled;
 
   // Keep the used vertices only; vertex normals from the oriented triangles.
   std::vector<int> new_index (m, -1);

@@ -37,7 +37,9 @@ struct PipelineReport
   int iterations = 0;                  // of the shrink
   bool converged = false;
   double last_displacement = 0.0;      // the shrink's last largest move
-  std::size_t spheres = 0, holes_filled = 0, holes_left = 0;
+  std::size_t spheres = 0, holes_filled = 0;
+  std::size_t holes_left = 0;          // open loops: the three below
+  std::size_t holes_over_limit = 0, open_borders = 0, holes_unfilled = 0;
   MeshReport mesh;                     // mesh_checks.h
   double filter_seconds = 0.0, shrink_seconds = 0.0, mesh_seconds = 0.0, total_seconds = 0.0;
 };

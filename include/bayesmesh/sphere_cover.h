@@ -54,7 +54,10 @@ struct CoverMesh
   std::vector<Eigen::Vector3f> normals;      // per vertex, oriented with the triangles
   std::vector<std::array<int, 3>> triangles; // consistently oriented; outward on closed components
   std::size_t holes_filled = 0;
-  std::size_t holes_left = 0;                // boundary loops longer than max_hole_edges
+  std::size_t holes_left = 0;                // boundary loops of the result: the three below
+  std::size_t holes_over_limit = 0;          //   longer than max_hole_edges
+  std::size_t open_borders = 0;              //   turning like the border of an open surface
+  std::size_t holes_unfilled = 0;            //   not simple (a vertex on two loops), or ear clipping got stuck
 };
 
 /** Connects the cover's vertices into a manifold mesh (paper section 5). Each point belongs to the sphere

@@ -34,8 +34,13 @@ public:
   int getMaxHoleEdges () const { return mesh_.max_hole_edges; }
 
   std::size_t getNumberOfSpheres () const { return spheres_; }
-  std::size_t getHolesFilled () const { return holes_filled_; }
-  std::size_t getHolesLeft () const { return holes_left_; }
+  std::size_t getHolesFilled () const { return mesh_report_.holes_filled; }
+  /** Boundary loops left open: over the size limit, open borders (the rim of an open surface) and holes that
+    * could not be filled (getHolesLeft () is their sum). */
+  std::size_t getHolesLeft () const { return mesh_report_.holes_left; }
+  std::size_t getHolesOverLimit () const { return mesh_report_.holes_over_limit; }
+  std::size_t getOpenBorders () const { return mesh_report_.open_borders; }
+  std::size_t getHolesUnfilled () const { return mesh_report_.holes_unfilled; }
 
   std::string getClassName () const override { return "SphereCoverMesher"; }
 
@@ -48,7 +53,8 @@ private:
 
   SphereCoverOptions cover_;
   CoverMeshOptions mesh_;
-  std::size_t spheres_ = 0, holes_filled_ = 0, holes_left_ = 0;
+  std::size_t spheres_ = 0;
+  CoverMesh mesh_report_;  // the counts of the last run (its arrays are left empty)
 };
 
 }  // namespace bayesmesh

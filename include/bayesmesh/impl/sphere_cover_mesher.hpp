@@ -37,8 +37,12 @@ bayesmesh::CoverMesh bayesmesh::SphereCoverMesher<PointNT>::build ()
   const std::vector<CoverSphere> spheres = coverBySpheres (points, normals, weights, cover_);
   spheres_ = spheres.size ();
   CoverMesh mesh = meshSphereCover (points, spheres, mesh_);
-  holes_filled_ = mesh.holes_filled;
-  holes_left_ = mesh.holes_left;
+  mesh_report_ = CoverMesh ();
+  mesh_report_.holes_filled = mesh.holes_filled;
+  mesh_report_.holes_left = mesh.holes_left;
+  mesh_report_.holes_over_limit = mesh.holes_over_limit;
+  mesh_report_.open_borders = mesh.open_borders;
+  mesh_report_.holes_unfilled = mesh.holes_unfilled;
   return mesh;
 }
 
@@ -60,7 +64,7 @@ void bayesmesh::SphereCoverMesher<PointNT>::performReconstruction (pcl::PolygonM
   for (const auto &t : mesh.triangles)
   {
     pcl::Vertices polygon;
-    polygon.vertices.assign (t.begin (), t.end ());
+    polygon.vertices = {t[0], t[1], t[2]};
     output.polygons.push_back (polygon);
   }
 }
@@ -82,7 +86,7 @@ void bayesmesh::SphereCoverMesher<PointNT>::performReconstruction (pcl::PointClo
   for (const auto &t : mesh.triangles)
   {
     pcl::Vertices polygon;
-    polygon.vertices.assign (t.begin (), t.end ());
+    polygon.vertices = {t[0], t[1], t[2]};
     polygons.push_back (polygon);
   }
 }
