@@ -3,6 +3,9 @@
 #include <bayesmesh/neighbours.h>
 #include <bayesmesh/sphere_cover.h>
 
+#include <flann/algorithms/dist.h>
+#include <flann/algorithms/kdtree_single_index.h>
+
 #include <Eigen/Geometry>
 
 #include <algorithm>
@@ -203,23 +206,26 @@ CoverMesh meshSphereCover (const std::vector<Eigen::Vector3f> &points, const std
   // cells of the small ones along the edges: measured on a noisy box, 111 boundary edges left against 324.)
   std::vector<int> label (points.size (), -1);
   {
-    const RadiusIndex index (centres);
-    std::vector<int> near;
-    std::vector<float> d2;
+    // One batched nearest-centre query per point (a radius query of the largest sphere's radius per point took
+    // most of the mesher's time on large flat parts, where many centres fall within it).
+    flann::Matrix<float> data (centres.data (), static_cast<std::size_t> (m), 3);
+    flann::KDTreeSingleIndex<flann::L2_Simple<float>> index (data, flann::KDTreeSingleIndexParams (15, false));
+    index.buildIndex ();
+    flann::SearchParams params (flann::FLANN_CHECKS_UNLIMITED);
+    params.cores = threadCount (0);
+    std::vector<float> query (3 * points.size ());
     for (std::size_t i = 0; i < points.size (); ++i)
-    {
-      index.within (points[i], r_max, near, d2);
-      float best = std::numeric_limits<float>::infinity ();
-      for (std::size_t j = 0; j < near.size (); ++j)
-      {
-        if (d2[j] < best)
-        {
-          best = d2[j];
-          label[i] = near[j];
-        }
-      }
-    }
+      std::copy (points[i].data (), points[i].data () + 3, &query[3 * i]);
+    std::vector<float> d2 (points.size ());
+    flann::Matrix<float> queries (query.data (), points.size (), 3);
+    flann::Matrix<int> nearest (label.data (), points.size (), 1);
+    flann::Matrix<float> distances (d2.data (), points.size (), 1);
+    index.knnSearch (queries, nearest, distances, 1, params);
+    for (std::size_t i = 0; i < points.size (); ++i)
+      if (!(d2[i] <= r_max * r_max))
+        label[i] = -1;
   }
+
 
   // Spheres are neighbours when neighbouring points belong to them; the triangles are the graph's 3-cycles.
   std::vector<std::vector<int>> adjacent (m);
