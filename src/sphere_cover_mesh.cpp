@@ -162,22 +162,54 @@ std::vector<BoundaryLoop> boundaryLoops (const TriangleSet &tris)
   return loops;
 }
 
+// The area of the triangles connected to triangle \a seed through edges.
+double componentArea (const TriangleSet &tris, const std::vector<Eigen::Vector3f> &vertex, std::size_t seed)
+{
+  std::vector<char> seen (tris.size (), 0);
+  std::vector<std::size_t> stack = {seed};
+  seen[seed] = 1;
+  double area = 0.0;
+  while (!stack.empty ())
+  {
+    const std::size_t t = stack.back ();
+    stack.pop_back ();
+    area += 0.5 * areaNormal (tris[t], vertex).norm ();
+    for (int e = 0; e < 3; ++e)
+      for (const auto u : tris.onEdge (tris[t][e], tris[t][(e + 1) % 3]))
+        if (!seen[u])
+        {
+          seen[u] = 1;
+          stack.push_back (u);
+        }
+  }
+  return area;
+}
+
 // A hole or the border of an open surface? Walked against its triangles, a hole's loop turns with the surface's
 // normal (its filling faces the way its neighbours do); the outer border of an open patch turns against it, and
-// filling it would fold a second sheet over the patch. \a facing gets the neighbours' summed area normals.
+// filling it would fold a second sheet over the patch. A border also spans much of its surface (a flat patch's
+// the whole area, a half cylinder's 2 / pi of it), so a loop that turns against the surface but spans under a
+// tenth of its component is a hole in a bend (measured on the dragon: one such loop of 18 edges, spanning 0.4 %
+// of the body). \a facing gets the neighbours' summed area normals.
 bool turnsLikeAHole (const std::vector<int> &loop, const TriangleSet &tris, const std::vector<Eigen::Vector3f> &vertex,
                      Eigen::Vector3f &facing)
 {
   Eigen::Vector3f turn = Eigen::Vector3f::Zero ();
   facing = Eigen::Vector3f::Zero ();
+  std::size_t any = tris.size ();
   for (std::size_t i = 0; i < loop.size (); ++i)
   {
     const int a = loop[i], b = loop[(i + 1) % loop.size ()];
     turn += vertex[a].cross (vertex[b]);
     for (const auto t : tris.onEdge (a, b))
+    {
       facing += areaNormal (tris[t], vertex);
+      any = t;
+    }
   }
-  return loop.size () <= kAlwaysHoleEdges || turn.dot (facing) > 0.0f;
+  if (loop.size () <= kAlwaysHoleEdges || turn.dot (facing) > 0.0f)
+    return true;
+  return any < tris.size () && 0.5 * turn.norm () < 0.1 * componentArea (tris, vertex, any);
 }
 
 }  // namespace
@@ -565,9 +597,9 @@ CoverMesh meshSphereCover (const std::vector<Eigen::Vector3f> &points, const std
   }
 
   // Triangles that cut each other (mostly fills bent over a crease) go, and their holes are filled again;
-  // three rounds. Measured on the box and cylinder, seeds 1, 2, 4, 5: 7-12 and 0-5 pairs left when only the cut
-  // triangles went each round, none with the fans removed from the second round (five rounds: the same).
-  for (int round = 0; round < 3; ++round)
+  // up to six rounds. Measured on the box and cylinder, seeds 1, 2, 4, 5: 7-12 and 0-5 pairs left when only the
+  // cut triangles went each round, none with the fans removed from the second round; the dragon needed a fourth.
+  for (int round = 0; round < 6; ++round)
   {
     std::vector<std::size_t> alive_ids;
     std::vector<std::array<int, 3>> alive_tris;
@@ -600,6 +632,7 @@ CoverMesh meshSphereCover (const std::vector<Eigen::Vector3f> &points, const std
 
   // Closed components face outward (positive volume).
   component.resize (tris.size (), -1);
+  std::vector<char> closed (components, 1);
   {
     // New hole triangles join the component of a neighbour.
     for (std::size_t t = 0; t < tris.size (); ++t)
@@ -609,7 +642,6 @@ CoverMesh meshSphereCover (const std::vector<Eigen::Vector3f> &points, const std
             if (component[u] >= 0)
               component[t] = component[u];
     std::vector<double> volume (components, 0.0);
-    std::vector<char> closed (components, 1);
     for (std::size_t t = 0; t < tris.size (); ++t)
     {
       if (!tris.alive (t) || component[t] < 0)
@@ -626,15 +658,27 @@ CoverMesh meshSphereCover (const std::vector<Eigen::Vector3f> &points, const std
         std::swap (tris[t][1], tris[t][2]);
   }
 
-  // Slivers cut off at an open border (a few triangles hanging off a corner) are no part of the surface.
+  // Slivers cut off at an open border (a few triangles hanging off a corner) are no part of the surface, nor are
+  // open fragments far smaller than the main surface: on real scans the pieces of thin parts (the dragon's crest
+  // and whiskers, 0.04-3 % of its body's area, each an open patch). Closed components stay whatever their size.
   {
     std::vector<std::size_t> size (components, 0);
+    std::vector<double> area (components, 0.0);
     for (std::size_t t = 0; t < tris.size (); ++t)
       if (tris.alive (t) && component[t] >= 0)
+      {
         ++size[component[t]];
+        area[component[t]] += 0.5 * areaNormal (tris[t], vertex).norm ();
+      }
+    const double largest = area.empty () ? 0.0 : *std::max_element (area.begin (), area.end ());
     for (std::size_t t = 0; t < tris.size (); ++t)
-      if (tris.alive (t) && (component[t] < 0 || size[component[t]] < kMinComponentTriangles))
+    {
+      if (!tris.alive (t))
+        continue;
+      const int c = component[t];
+      if (c < 0 || size[c] < kMinComponentTriangles || (!closed[c] && area[c] < o.min_open_fragment * largest))
         tris.kill (t);
+    }
   }
 
   // What stays open, and why (the apps report it).

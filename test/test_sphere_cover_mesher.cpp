@@ -214,3 +214,44 @@ TEST (SphereCoverMesher, DegenerateInputs)
   EXPECT_EQ (r.boundary_edges, 0u);
   EXPECT_EQ (r.euler, 2);
 }
+
+TEST (SphereCoverMesher, SmallOpenFragmentsGoSmallClosedPiecesStay)
+{
+  // A square patch with a small open dome beside it (3 % of its area, as the pieces of a scan's thin parts), and
+  // a sphere with a small sphere beside it (3 % of its area): the small open piece is dropped, the small closed
+  // one kept.
+  test::SampleOptions o;
+  o.shape = Shape::Plane;
+  o.num_points = 50000;
+  o.noise = 0.002;
+  auto patches = test::sampleShape (o).cloud;
+  o.shape = Shape::Sphere;
+  o.num_points = 3000;
+  o.scale = 0.07;  // a hemisphere of radius 0.07: 3 % of the patch's area, at its density
+  for (auto p : *test::sampleShape (o).cloud)
+    if (p.z > 0.0f)
+    {
+      p.x += 1.0f;
+      patches->push_back (p);
+    }
+  const Mesh m = mesh (shrunk (patches));
+  EXPECT_EQ (m.report.components, 1u);
+  EXPECT_EQ (m.report.euler, 1);
+  for (const auto &v : m.vertices)
+    ASSERT_LT (v.x (), 0.75f) << "a vertex of the dome survived";
+
+  auto spheres = std::make_shared<Cloud> (*sample (Shape::Sphere, 50000).cloud);
+  test::SampleOptions small;
+  small.shape = Shape::Sphere;
+  small.num_points = 1500;
+  small.scale = 0.17;
+  small.noise = 0.005;
+  for (auto p : *test::sampleShape (small).cloud)
+  {
+    p.x += 2.0f;
+    spheres->push_back (p);
+  }
+  const MeshReport r = mesh (shrunk (spheres)).report;
+  EXPECT_EQ (r.components, 2u);
+  EXPECT_EQ (r.boundary_edges, 0u);
+}

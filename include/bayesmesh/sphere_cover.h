@@ -46,6 +46,7 @@ struct CoverMeshOptions
 {
   int max_hole_edges = 200;  // boundary loops of at most this many edges are filled
   bool sharpen_creases = true;  // sharpenCreases (mesh_sharpening.h) before the self-intersection check
+  double min_open_fragment = 0.05;  // open components below this share of the largest one's area are dropped
 };
 
 struct CoverMesh
@@ -68,8 +69,9 @@ struct CoverMesh
   * D = |n . N| >= 0.8 of (16)-(17) and are fairest by (18); triangles are oriented consistently (folds removed),
   * holes up to max_hole_edges are filled by ear clipping (the border of an open surface is told from a hole by
   * the way its loop turns), creases are sharpened (mesh_sharpening.h), triangles that cut each other are removed
-  * and their holes refilled (three rounds; a few pairs can remain on sharp-edged shapes), slivers and unused
-  * vertices are dropped, and closed components face outward. */
+  * and their holes refilled (up to six rounds), slivers, open fragments
+  * below min_open_fragment of the largest component's area and unused vertices are dropped, and closed
+  * components face outward. */
 CoverMesh meshSphereCover (const std::vector<Eigen::Vector3f> &points, const std::vector<CoverSphere> &spheres,
                            const CoverMeshOptions &options);
 

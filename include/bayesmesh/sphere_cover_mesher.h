@@ -33,6 +33,11 @@ public:
   void setMaxHoleEdges (int edges) { mesh_.max_hole_edges = edges; }
   int getMaxHoleEdges () const { return mesh_.max_hole_edges; }
 
+  /** Open components (with a border) smaller than this share of the largest component's area are dropped
+    * (default 0.05): the pieces thin parts of real scans break into. Closed components are always kept. */
+  void setMinOpenFragment (double fraction) { mesh_.min_open_fragment = fraction; }
+  double getMinOpenFragment () const { return mesh_.min_open_fragment; }
+
   std::size_t getNumberOfSpheres () const { return spheres_; }
   std::size_t getHolesFilled () const { return mesh_report_.holes_filled; }
   /** Boundary loops left open: over the size limit, open borders (the rim of an open surface) and holes that
