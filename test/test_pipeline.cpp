@@ -10,24 +10,10 @@
 using namespace bayesmesh;
 using bayesmesh::test::Shape;
 
-namespace {
-
-test::SampledCloud torus (std::size_t n, std::uint64_t seed)
-{
-  test::SampleOptions o;
-  o.shape = Shape::Torus;
-  o.num_points = n;
-  o.noise = 0.005;
-  o.outlier_fraction = 0.05;
-  o.seed = seed;
-  return test::sampleShape (o);
-}
-
-}  // namespace
 
 TEST (Pipeline, ClosedTorusWithConsistentReport)
 {
-  const auto s = torus (60000, 2);
+  const auto s = test::sampleNoisy (Shape::Torus, 60000, 2);
   const pcl::PointCloud<pcl::PointXYZ> before = *s.cloud;
   Pipeline pipeline;
   std::vector<Pipeline::Stage> stages;
@@ -83,7 +69,7 @@ TEST (Pipeline, ClosedTorusWithConsistentReport)
 
 TEST (Pipeline, KeptStagesPartitionTheInput)
 {
-  const auto s = torus (30000, 5);
+  const auto s = test::sampleNoisy (Shape::Torus, 30000, 5);
   Pipeline pipeline;
   pipeline.setKeepStages (true);
   pipeline.reconstruct (s.cloud);

@@ -58,13 +58,7 @@ Mesh mesh (const pcl::PointCloud<PointWeighted>::ConstPtr &cloud, double toleran
 
 test::SampledCloud sample (Shape shape, std::size_t n = 100000, std::uint64_t seed = 3)
 {
-  test::SampleOptions o;
-  o.shape = shape;
-  o.num_points = n;
-  o.noise = 0.005;
-  o.outlier_fraction = 0.05;
-  o.seed = seed;
-  return test::sampleShape (o);
+  return test::sampleNoisy (shape, n, seed);
 }
 
 }  // namespace

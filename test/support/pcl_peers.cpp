@@ -11,6 +11,7 @@
 #include <pcl/surface/poisson.h>
 
 #include <chrono>
+#include <functional>
 #include <cmath>
 #include <queue>
 
@@ -168,7 +169,11 @@ void poissonReconstruction(const pcl::PointCloud<pcl::PointNormal>::ConstPtr& cl
   takeTriangles(out.polygons, mesh);
 }
 
-PeerMesh pclGreedyChain(const pcl::PointCloud<pcl::PointXYZ>::ConstPtr& cloud, int threads)
+namespace {
+
+// SOR, MLS (normals oriented when asked), then the mesher, each timed into the result.
+PeerMesh timedChain(const pcl::PointCloud<pcl::PointXYZ>::ConstPtr& cloud, int threads, bool orient,
+                    const std::function<void(const pcl::PointCloud<pcl::PointNormal>::ConstPtr&, PeerMesh&)>& mesher)
 {
   PeerMesh mesh;
   auto start = std::chrono::steady_clock::now();
@@ -176,27 +181,26 @@ PeerMesh pclGreedyChain(const pcl::PointCloud<pcl::PointXYZ>::ConstPtr& cloud, i
   mesh.seconds_filter = secondsSince(start);
   start = std::chrono::steady_clock::now();
   const auto smooth = movingLeastSquares(clean, threads);
+  if (orient) orientNormals(*smooth, 12, threads);
   mesh.seconds_smooth = secondsSince(start);
   start = std::chrono::steady_clock::now();
-  greedyTriangulation(smooth, mesh);
+  mesher(smooth, mesh);
   mesh.seconds_mesh = secondsSince(start);
   return mesh;
 }
 
+}  // namespace
+
+PeerMesh pclGreedyChain(const pcl::PointCloud<pcl::PointXYZ>::ConstPtr& cloud, int threads)
+{
+  return timedChain(cloud, threads, false, greedyTriangulation);
+}
+
 PeerMesh pclPoissonChain(const pcl::PointCloud<pcl::PointXYZ>::ConstPtr& cloud, int threads, int depth)
 {
-  PeerMesh mesh;
-  auto start = std::chrono::steady_clock::now();
-  const auto clean = statisticalOutlierRemoval(cloud);
-  mesh.seconds_filter = secondsSince(start);
-  start = std::chrono::steady_clock::now();
-  const auto smooth = movingLeastSquares(clean, threads);
-  orientNormals(*smooth, 12, threads);
-  mesh.seconds_smooth = secondsSince(start);
-  start = std::chrono::steady_clock::now();
-  poissonReconstruction(smooth, depth, threads, mesh);
-  mesh.seconds_mesh = secondsSince(start);
-  return mesh;
+  return timedChain(cloud, threads, true, [&](const pcl::PointCloud<pcl::PointNormal>::ConstPtr& smooth, PeerMesh& mesh) {
+    poissonReconstruction(smooth, depth, threads, mesh);
+  });
 }
 
 }  // namespace bayesmesh::test

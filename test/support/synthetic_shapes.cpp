@@ -310,4 +310,15 @@ std::vector<Eigen::Vector3f> sampleTrueSurface(Shape shape, std::size_t n, std::
   return samples;
 }
 
+SampledCloud sampleNoisy(Shape shape, std::size_t num_points, std::uint64_t seed)
+{
+  SampleOptions o;
+  o.shape = shape;
+  o.num_points = num_points;
+  o.noise = 0.005;
+  o.outlier_fraction = 0.05;
+  o.seed = seed;
+  return sampleShape(o);
+}
+
 }  // namespace bayesmesh::test

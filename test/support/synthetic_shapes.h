@@ -47,6 +47,9 @@ struct SampledCloud {
 // among them. Throws std::invalid_argument for negative noise/margin, a fraction outside [0, 1] or scale <= 0.
 SampledCloud sampleShape(const SampleOptions& options);
 
+// The issues' standard noisy input: noise 0.5 % of the diagonal, 5 % outliers.
+SampledCloud sampleNoisy(Shape shape, std::size_t num_points, std::uint64_t seed);
+
 // Bounding-box diagonal of the true surface.
 double diagonal(Shape shape, double scale = 1.0);
 
