@@ -21,6 +21,8 @@ namespace {
 using Triangle = std::array<int, 3>;
 
 constexpr std::size_t kMinComponentTriangles = 8;
+// Closed components under this share of the largest one's area are refill bubbles, not objects.
+constexpr double kMinClosedFragment = 1e-3;
 // A loop this short on a closed surface is a hole whatever its turn, which bent over a crease is unreliable.
 constexpr std::size_t kAlwaysHoleEdges = 8;
 
@@ -660,23 +662,52 @@ CoverMesh meshSphereCover (const std::vector<Eigen::Vector3f> &points, const std
 
   // Slivers cut off at an open border (a few triangles hanging off a corner) are no part of the surface, nor are
   // open fragments far smaller than the main surface: on real scans the pieces of thin parts (the dragon's crest
-  // and whiskers, 0.04-3 % of its body's area, each an open patch). Closed components stay whatever their size.
+  // and whiskers, 0.04-3 % of its body's area, each an open patch). Closed components stay unless they are
+  // bubbles of almost no area (measured: one of 0.005 % beside a cylinder, left by the refills).
   {
-    std::vector<std::size_t> size (components, 0);
-    std::vector<double> area (components, 0.0);
-    for (std::size_t t = 0; t < tris.size (); ++t)
-      if (tris.alive (t) && component[t] >= 0)
+    // Components afresh: the refills above may have split or joined them.
+    std::vector<int> piece (tris.size (), -1);
+    std::vector<std::size_t> size;
+    std::vector<double> area;
+    std::vector<char> piece_closed;
+    for (std::size_t seed = 0; seed < tris.size (); ++seed)
+    {
+      if (!tris.alive (seed) || piece[seed] >= 0)
+        continue;
+      const int c = static_cast<int> (size.size ());
+      size.push_back (0);
+      area.push_back (0.0);
+      piece_closed.push_back (1);
+      std::vector<std::size_t> stack = {seed};
+      piece[seed] = c;
+      while (!stack.empty ())
       {
-        ++size[component[t]];
-        area[component[t]] += 0.5 * areaNormal (tris[t], vertex).norm ();
+        const std::size_t t = stack.back ();
+        stack.pop_back ();
+        ++size[c];
+        area[c] += 0.5 * areaNormal (tris[t], vertex).norm ();
+        for (int e = 0; e < 3; ++e)
+        {
+          const auto on = tris.onEdge (tris[t][e], tris[t][(e + 1) % 3]);
+          if (on.size () != 2)
+            piece_closed[c] = 0;
+          for (const auto u : on)
+            if (piece[u] < 0)
+            {
+              piece[u] = c;
+              stack.push_back (u);
+            }
+        }
       }
+    }
     const double largest = area.empty () ? 0.0 : *std::max_element (area.begin (), area.end ());
     for (std::size_t t = 0; t < tris.size (); ++t)
     {
       if (!tris.alive (t))
         continue;
-      const int c = component[t];
-      if (c < 0 || size[c] < kMinComponentTriangles || (!closed[c] && area[c] < o.min_open_fragment * largest))
+      const int c = piece[t];
+      const double least = piece_closed[c] ? kMinClosedFragment : o.min_open_fragment;
+      if (size[c] < kMinComponentTriangles || area[c] < least * largest)
         tris.kill (t);
     }
   }

@@ -65,10 +65,10 @@ test::SampledCloud sample (Shape shape, std::size_t n = 100000, std::uint64_t se
 
 TEST (SphereCoverMesher, ClosedManifoldOnEveryShape)
 {
-  // Measured on seeds 1-5: every shape closes every time, with no self-intersection; two seeds are asserted.
+  // Measured on seeds 1-5: every shape closes every time, with no self-intersection; three seeds are asserted.
   const std::pair<Shape, long> shapes[] = {
       {Shape::Sphere, 2}, {Shape::Box, 2}, {Shape::Cylinder, 2}, {Shape::Torus, 0}};
-  for (const std::uint64_t seed : {3u, 4u})
+  for (const std::uint64_t seed : {3u, 4u, 5u})
     for (const auto &[shape, euler] : shapes)
     {
       const std::string what = std::string (test::shapeName (shape)) + " seed " + std::to_string (seed);

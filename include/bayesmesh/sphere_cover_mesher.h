@@ -34,7 +34,7 @@ public:
   int getMaxHoleEdges () const { return mesh_.max_hole_edges; }
 
   /** Open components (with a border) smaller than this share of the largest component's area are dropped
-    * (default 0.05): the pieces thin parts of real scans break into. Closed components are always kept. */
+    * (default 0.05): the pieces thin parts of real scans break into. Closed components are kept down to 0.1 %. */
   void setMinOpenFragment (double fraction) { mesh_.min_open_fragment = fraction; }
   double getMinOpenFragment () const { return mesh_.min_open_fragment; }
 
