@@ -1334,11 +1334,32 @@ void writePcdBinary(const std::string& file, const pcl::PCLPointCloud2& cloud)
   const std::string header =
       pcl::PCDWriter().generateHeaderBinary(cloud, Eigen::Vector4f::Zero(), Eigen::Quaternionf::Identity()) +
       "DATA binary\n";
+  // The bytes of a row no field covers (the point type's padding, written as "_" fields) hold whatever memory the
+  // points were built in: zeroed, so that one input gives one file byte for byte.
+  std::vector<char> covered(cloud.point_step, 0);
+  for (const pcl::PCLPointField& field : cloud.fields)
+    if (field.name != "_")
+      std::fill_n(covered.begin() + field.offset, static_cast<std::size_t>(pcl::getFieldSize(field.datatype)) * field.count, 1);
+  std::vector<std::pair<std::size_t, std::size_t>> padding;  // offset, size in a row
+  for (std::size_t at = 0; at < covered.size(); ++at)
+    if (!covered[at]) {
+      if (padding.empty() || padding.back().first + padding.back().second != at) padding.emplace_back(at, 0);
+      ++padding.back().second;
+    }
   std::FILE* f = std::fopen(file.c_str(), "wb");
   if (!f) fail(std::string("cannot open the temporary file (") + std::strerror(errno) + ")");
-  const bool written = std::fwrite(header.data(), 1, header.size(), f) == header.size() &&
-                       std::fwrite(cloud.data.data(), 1, cloud.data.size(), f) == cloud.data.size() &&
-                       std::fflush(f) == 0;
+  bool written = std::fwrite(header.data(), 1, header.size(), f) == header.size();
+  const std::size_t step = cloud.point_step, rows_per_chunk = 4096;
+  std::vector<std::uint8_t> chunk;
+  for (std::size_t begin = 0; written && begin < cloud.data.size(); begin += rows_per_chunk * step) {
+    const std::size_t size = std::min(rows_per_chunk * step, cloud.data.size() - begin);
+    chunk.assign(cloud.data.begin() + static_cast<std::ptrdiff_t>(begin),
+                 cloud.data.begin() + static_cast<std::ptrdiff_t>(begin + size));
+    for (std::size_t row = 0; row < size; row += step)
+      for (const auto& pad : padding) std::memset(&chunk[row + pad.first], 0, pad.second);
+    written = std::fwrite(chunk.data(), 1, size, f) == size;
+  }
+  written = written && std::fflush(f) == 0;
   const int write_errno = errno;
   const bool closed = std::fclose(f) == 0;
   if (!written || !closed) fail(std::string("write failed (") + std::strerror(written ? errno : write_errno) + ")");

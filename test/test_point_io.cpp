@@ -417,6 +417,44 @@ TEST_F(PointIo, SaveReplacesAtomicallyAndLeavesNoTempFile)
   EXPECT_EQ(listing(), (std::vector<std::string>{"out.pcd", "out.ply"}));
 }
 
+TEST_F(PointIo, PcdPaddingIsWrittenAsZeros)
+{
+  // PointNormal has padding after xyz and after the normal; whatever memory the points were built in, two clouds
+  // with the same values give the same file.
+  pcl::PointCloud<pcl::PointNormal> cloud;
+  for (int i = 0; i < 5; ++i) {
+    pcl::PointNormal p;
+    p.x = p.y = p.z = static_cast<float>(i);
+    p.normal_x = 1.0f;
+    p.normal_y = p.normal_z = 0.0f;
+    p.curvature = 0.5f;
+    cloud.push_back(p);
+  }
+  pcl::PCLPointCloud2 zeroed, garbage;
+  pcl::toPCLPointCloud2(cloud, zeroed);
+  garbage = zeroed;
+  // The padding is what no field covers (x y z at 0-11, the normal at 16-27, curvature at 32).
+  std::vector<char> covered(zeroed.point_step, 0);
+  for (const auto& field : zeroed.fields) std::fill_n(covered.begin() + field.offset, 4 * field.count, 1);
+  std::size_t padding_bytes = 0;
+  for (std::size_t at = 0; at < covered.size(); ++at)
+    if (!covered[at]) {
+      for (std::size_t row = 0; row < cloud.size(); ++row) {
+        zeroed.data[row * zeroed.point_step + at] = 0;
+        garbage.data[row * zeroed.point_step + at] = 0xAB;
+      }
+      ++padding_bytes;
+    }
+  ASSERT_GE(padding_bytes, 8u);
+  savePoints(path("zeroed.pcd"), zeroed);
+  savePoints(path("garbage.pcd"), garbage);
+  auto bytes = [](const fs::path& file) {
+    std::ifstream in(file, std::ios::binary);
+    return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+  };
+  EXPECT_EQ(bytes(path("zeroed.pcd")), bytes(path("garbage.pcd")));
+}
+
 TEST_F(PointIo, SaveRejectsInconsistentBlob)
 {
   pcl::PCLPointCloud2 blob;
