@@ -8,6 +8,7 @@
 
 #include "synthetic_input.h"
 
+#include <bayesmesh/neighbours.h>
 #include <cstdio>
 
 using namespace bayesmesh;
@@ -61,7 +62,9 @@ int main (int argc, char **argv)
     };
 
     app::Stopwatch total;
-    const app::FilteredCloud filtered = app::filterOutliers (cloud, threads);
+    app::FilteredCloud filtered = app::filterOutliers (cloud, threads);
+    cloud.reset ();  // as in bayesmesh_shrink: the stages after the filter work on its output only
+    releaseFreedMemory ();
     std::printf ("density filter   %.3f s: sigma %.6g, removed %zu\n", filtered.seconds, filtered.sigma,
                  filtered.removed);
     memory ();
@@ -70,7 +73,7 @@ int main (int argc, char **argv)
       app::Stopwatch watch;
       BayesianShrink<pcl::PointXYZ> shrink;
       shrink.setNumberOfThreads (threads);
-      shrink.setDensities (filtered.densities, filtered.sigma);
+      shrink.setDensities (std::move (filtered.densities), filtered.sigma);
       shrink.setInputCloud (filtered.cloud);
       auto shrunk = std::make_shared<pcl::PointCloud<PointWeighted>> ();
       pcl::PointCloud<PointWeighted> &result = *shrunk;

@@ -7,12 +7,20 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <utility>
 
 namespace bayesmesh {
 
 namespace {
+
+// What the updates read of every neighbour, side by side: one cache line holds both.
+struct Frame
+{
+  Eigen::Vector3f normal;
+  float penalty;  // (4)
+};
 
 struct LocalFrame
 {
@@ -60,6 +68,43 @@ Eigen::Vector3f minimiseNearZero (const Eigen::Matrix3f &a, const Eigen::Vector3
   return step;
 }
 
+// The (size / 2)-th smallest value, the one std::nth_element places there, without sorting a copy (peak memory):
+// a radix selection over the bit patterns, mapped so that they order like the values.
+template <typename Value>
+float medianOf (std::size_t size, Value &&value)
+{
+  if (size == 0)
+    return 0.0f;
+  auto key = [] (float v) {
+    std::uint32_t b;
+    std::memcpy (&b, &v, sizeof b);
+    return (b & 0x80000000u) ? ~b : (b | 0x80000000u);
+  };
+  std::size_t rank = size / 2;
+  std::uint32_t prefix = 0, mask = 0;
+  std::vector<std::size_t> count (1u << 11);
+  for (const auto &[shift, width] : {std::pair<int, int> {21, 11}, {10, 11}, {0, 10}})
+  {
+    const std::uint32_t digits = (1u << width) - 1;
+    std::fill (count.begin (), count.end (), 0);
+    for (std::size_t i = 0; i < size; ++i)
+    {
+      const std::uint32_t k = key (value (i));
+      if ((k & mask) == prefix)
+        ++count[(k >> shift) & digits];
+    }
+    std::uint32_t digit = 0;
+    while (rank >= count[digit])
+      rank -= count[digit++];
+    prefix |= digit << shift;
+    mask |= digits << shift;
+  }
+  const std::uint32_t b = (prefix & 0x80000000u) ? (prefix & 0x7fffffffu) : ~prefix;
+  float v;
+  std::memcpy (&v, &b, sizeof v);
+  return v;
+}
+
 }  // namespace
 
 void shrinkPoints (ShrinkState &state, const std::vector<float> &densities, double sigma, const ShrinkOptions &o)
@@ -69,6 +114,7 @@ void shrinkPoints (ShrinkState &state, const std::vector<float> &densities, doub
   state.last_displacement = 0.0;
   state.converged = false;
   UniquePoints unique = mergeDuplicates (std::move (state.points));
+  releaseFreedMemory ();  // the input positions and the sort
   const std::size_t m = unique.size ();
   const int k = std::max (1, o.neighbours);
 
@@ -78,36 +124,55 @@ void shrinkPoints (ShrinkState &state, const std::vector<float> &densities, doub
   state.graph_seconds = state.frames_seconds = state.updates_seconds = 0.0;
 
   // The neighbour graph SPT(p) is found once, on the input: points move by about the noise, far less than a
-  // neighbourhood, and a kd-tree per iteration would cost more than the iteration itself.
-  std::vector<std::uint32_t> graph (m * k);
-  std::vector<int> degree (m, 0);
-  forEachNearestNeighbours (unique.xyz, k, o.threads, [&] (std::size_t u, const int *nb, const float *, int count) {
-    std::copy (nb, nb + count, &graph[u * k]);
-    degree[u] = count;
-  });
+  // neighbourhood, and a kd-tree per iteration would cost more than the iteration itself. Compact (about 1.4
+  // bytes a neighbour): with k = 48 it is the largest array of the stage.
+  NeighbourGraph graph = nearestNeighbourGraph (unique.xyz, k, o.threads);
+  const int max_degree = std::max (1, graph.maxDegree ());
+  releaseFreedMemory ();  // the kd-tree
 
   state.graph_seconds = since (start);
+  // next is only written by the updates: its pages cost nothing until then.
   std::vector<Eigen::Vector3f> x (m), next (m);
   for (std::size_t u = 0; u < m; ++u)
     x[u] = unique.point (u);
+  std::vector<float> ().swap (unique.xyz);
+  // Without duplicates every multiplicity is 1: made again for the final filter, not kept through the iterations.
+  const bool has_duplicates = m < n;
+  if (!has_duplicates)
+    std::vector<std::uint32_t> ().swap (unique.multiplicity);
   std::vector<float> ds (m, 0.0f);
   for (std::size_t i = 0; i < n; ++i)
     ds[unique.point_to_unique[i]] = densities[i];
-  std::vector<LocalFrame> frame (m);
-  std::vector<float> weight (m);
+  // The frames: normal and Cur (4); the weight (5) w = Ds * Cur is formed where it is used. The surface
+  // variation is only an output, computed at the final positions.
+  std::vector<Frame> frame (m);
+  std::vector<float> curvature;
 
   const float alpha = static_cast<float> (std::clamp (2.0 * o.epsilon * o.epsilon, 0.0, 1.0));
   const float inv_two_h2 = static_cast<float> (1.0 / (2.0 * std::pow (o.robust_scale * sigma, 2)));
   float typical_penalty = 1.0f;
   const double stop = o.stop_fraction * sigma;
   const int threads = threadCount (o.threads);
+  const long long groups = static_cast<long long> ((m + NeighbourGraph::kGroup - 1) / NeighbourGraph::kGroup);
 
   auto refreshFrames = [&] {
-#pragma omp parallel for schedule(static) num_threads(threads)
-    for (std::ptrdiff_t u = 0; u < static_cast<std::ptrdiff_t> (m); ++u)
+#pragma omp parallel num_threads(threads)
     {
-      frame[u] = degree[u] >= 2 ? pca (x, u, &graph[u * k], degree[u]) : LocalFrame{Eigen::Vector3f::Zero (), 0.f, 0.f};
-      weight[u] = ds[u] * frame[u].penalty;  // (5), recomputed as the points settle
+      std::vector<std::uint32_t> nb (max_degree);
+#pragma omp for schedule(static)
+      for (long long g = 0; g < groups; ++g)
+      {
+        const std::size_t begin = static_cast<std::size_t> (g) * NeighbourGraph::kGroup;
+        NeighbourGraph::Cursor cursor (graph, begin);
+        for (std::size_t u = begin, end = std::min (m, begin + NeighbourGraph::kGroup); u < end; ++u)
+        {
+          const int count = cursor.next (nb.data ());
+          const LocalFrame f = count >= 2 ? pca (x, u, nb.data (), count) : LocalFrame{Eigen::Vector3f::Zero (), 0.f, 0.f};
+          frame[u] = {f.normal, f.penalty};  // with Ds the weight (5): recomputed as the points settle
+          if (!curvature.empty ())
+            curvature[u] = f.curvature;
+        }
+      }
     }
   };
 
@@ -122,77 +187,83 @@ void shrinkPoints (ShrinkState &state, const std::vector<float> &densities, doub
       start = Clock::now ();
       refreshFrames ();
       // Cur of a smooth surface sits below 1 where it bends; an edge is a Cur well below the cloud's own.
-      std::vector<float> sorted_penalty (m);
-      for (std::size_t u = 0; u < m; ++u)
-        sorted_penalty[u] = frame[u].penalty;
-      std::nth_element (sorted_penalty.begin (), sorted_penalty.begin () + m / 2, sorted_penalty.end ());
-      typical_penalty = std::max (1e-6f, sorted_penalty[m / 2]);
+      typical_penalty = std::max (1e-6f, medianOf (m, [&] (std::size_t u) { return frame[u].penalty; }));
       state.frames_seconds += since (start);
     }
     start = Clock::now ();
     const float step_scale = it < o.full_steps ? 1.0f : std::ldexp (1.0f, 2 * (o.full_steps - it));
     double max_move = 0.0;
-#pragma omp parallel for schedule(static) num_threads(threads) reduction(max : max_move)
-    for (std::ptrdiff_t u = 0; u < static_cast<std::ptrdiff_t> (m); ++u)
+#pragma omp parallel num_threads(threads) reduction(max : max_move)
     {
-      next[u] = x[u];
-      if (degree[u] < 2)
-        continue;
-
-      // (7) prior phi_x = sum_i (w_i n_i . (x - p_i))^2 over the neighbours' planes, each weighted also by how
-      // well x already fits it (robust weight g_i, scale sigma), so that a point beside an edge is held by its
-      // own face's planes. As a quadric in y = x - x_u: A = sum c_i n_i n_i^T, b = sum c_i n_i (n_i . d_i),
-      // d_i = p_i - x_u, c_i = w_i^2 g_i.
-      Eigen::Matrix3f a_prior = Eigen::Matrix3f::Zero ();
-      Eigen::Vector3f b_prior = Eigen::Vector3f::Zero (), centroid = Eigen::Vector3f::Zero ();
-      float c_sum = 0.0f, w_sum = 0.0f;
-      for (int j = -1; j < degree[u]; ++j)
+      std::vector<std::uint32_t> nb (max_degree);
+#pragma omp for schedule(static)
+      for (long long g = 0; g < groups; ++g)
       {
-        const std::size_t i = j < 0 ? static_cast<std::size_t> (u) : graph[u * k + j];
-        const Eigen::Vector3f &ni = frame[i].normal;
-        const Eigen::Vector3f d = x[i] - x[u];
-        const float wi = weight[i];
-        centroid += wi * d;
-        w_sum += wi;
-        const float r = ni.dot (d);
-        // Robust weight: exp(-t) approximated by (1 - t/4)^4, t = r^2 / 2h^2; the same accuracy measured,
-        // a third less time for the updates, and no tail beyond 2.8 h.
-        const float t = r * r * inv_two_h2;
-        const float g = t < 4.0f ? (1.0f - 0.25f * t) * (1.0f - 0.25f * t) * (1.0f - 0.25f * t) * (1.0f - 0.25f * t) : 0.0f;
-        const float c = wi * wi * g;
-        a_prior.noalias () += c * ni * ni.transpose ();
-        b_prior += (c * r) * ni;
-        c_sum += c;
+        const std::size_t begin = static_cast<std::size_t> (g) * NeighbourGraph::kGroup;
+        NeighbourGraph::Cursor cursor (graph, begin);
+        for (std::size_t u = begin, end = std::min (m, begin + NeighbourGraph::kGroup); u < end; ++u)
+        {
+          const int degree = cursor.next (nb.data ());
+          next[u] = x[u];
+          if (degree < 2)
+            continue;
+
+          // (7) prior phi_x = sum_i (w_i n_i . (x - p_i))^2 over the neighbours' planes, each weighted also by how
+          // well x already fits it (robust weight g_i, scale sigma), so that a point beside an edge is held by its
+          // own face's planes. As a quadric in y = x - x_u: A = sum c_i n_i n_i^T, b = sum c_i n_i (n_i . d_i),
+          // d_i = p_i - x_u, c_i = w_i^2 g_i.
+          Eigen::Matrix3f a_prior = Eigen::Matrix3f::Zero ();
+          Eigen::Vector3f b_prior = Eigen::Vector3f::Zero (), centroid = Eigen::Vector3f::Zero ();
+          float c_sum = 0.0f, w_sum = 0.0f;
+          for (int j = -1; j < degree; ++j)
+          {
+            const std::size_t i = j < 0 ? u : nb[j];
+            const Eigen::Vector3f &ni = frame[i].normal;
+            const Eigen::Vector3f d = x[i] - x[u];
+            const float wi = ds[i] * frame[i].penalty;
+            centroid += wi * d;
+            w_sum += wi;
+            const float r = ni.dot (d);
+            // Robust weight: exp(-t) approximated by (1 - t/4)^4, t = r^2 / 2h^2; the same accuracy measured,
+            // a third less time for the updates, and no tail beyond 2.8 h.
+            const float t = r * r * inv_two_h2;
+            const float g = t < 4.0f ? (1.0f - 0.25f * t) * (1.0f - 0.25f * t) * (1.0f - 0.25f * t) * (1.0f - 0.25f * t) : 0.0f;
+            const float c = wi * wi * g;
+            a_prior.noalias () += c * ni * ni.transpose ();
+            b_prior += (c * r) * ni;
+            c_sum += c;
+          }
+          if (!(c_sum > 0.0f) || !(w_sum > 0.0f))
+            continue;
+          centroid /= w_sum;
+          const Eigen::Vector3f &nu = frame[u].normal;
+
+          // (10) manifold term phi(x) = eps n(x) . (x - c), c the weighted centroid, n(x) the point's PCA normal.
+          // Update (15), derived. (12) is ascended by descending phi(x)^2 and phi_x; both are quadratic in x, and
+          // the factors 2 eps^2 and 1 / sum w_i^2 of (13)-(15) are their gradient scales. Printed as is, the step is
+          // the prior's whole projection plus 2 eps^2 of the manifold's: 1.5 projections, which overshoots and never
+          // settles. Here the two are shares of one step, alpha = 2 eps^2 and 1 - alpha, and the step goes to the
+          // minimiser of
+          //   E(x) = alpha (n . (x - c))^2 + (1 - alpha) phi_x / sum_i c_i,
+          // so neither term's residual can grow: the point moves toward the weighted tangent planes, never away
+          // (a test checks it). On a sphere the neighbours' tangent planes lie outside the surface and the centroid
+          // inside by the same amount; equal shares (eps = 0.5) cancel them, which is why a larger eps shrinks.
+          // The point's own PCA normal and centroid are blends across an edge: where its Cur falls below the
+          // cloud's typical (median) Cur the manifold term steps back (as the cube of the ratio: measured on a box,
+          // linear kept the edges no better than MLS) and the neighbours' planes of the prior hold the point.
+          const float alpha_u = alpha * std::pow (std::min (1.0f, frame[u].penalty / typical_penalty), 3.0f);
+          const Eigen::Matrix3f a = alpha_u * nu * nu.transpose () + (1.0f - alpha_u) / c_sum * a_prior;
+          const Eigen::Vector3f b = alpha_u * nu.dot (centroid) * nu + (1.0f - alpha_u) / c_sum * b_prior;
+          Eigen::Vector3f target = x[u] + minimiseNearZero (a, b);
+
+          // Cooling: from iteration full_steps on, each step is a quarter of the one before. At full length points
+          // beside edges keep sliding into the creases, one ring after another (measured: 1.3 sigma per iteration
+          // after 40 iterations, and the edges' error growing), so the stopping rule would never be met.
+          target = x[u] + (target - x[u]) * step_scale;
+          next[u] = target;
+          max_move = std::max (max_move, static_cast<double> ((target - x[u]).norm ()));
+        }
       }
-      if (!(c_sum > 0.0f) || !(w_sum > 0.0f))
-        continue;
-      centroid /= w_sum;
-      const Eigen::Vector3f &nu = frame[u].normal;
-
-      // (10) manifold term phi(x) = eps n(x) . (x - c), c the weighted centroid, n(x) the point's PCA normal.
-      // Update (15), derived. (12) is ascended by descending phi(x)^2 and phi_x; both are quadratic in x, and
-      // the factors 2 eps^2 and 1 / sum w_i^2 of (13)-(15) are their gradient scales. Printed as is, the step is
-      // the prior's whole projection plus 2 eps^2 of the manifold's: 1.5 projections, which overshoots and never
-      // settles. Here the two are shares of one step, alpha = 2 eps^2 and 1 - alpha, and the step goes to the
-      // minimiser of
-      //   E(x) = alpha (n . (x - c))^2 + (1 - alpha) phi_x / sum_i c_i,
-      // so neither term's residual can grow: the point moves toward the weighted tangent planes, never away
-      // (a test checks it). On a sphere the neighbours' tangent planes lie outside the surface and the centroid
-      // inside by the same amount; equal shares (eps = 0.5) cancel them, which is why a larger eps shrinks.
-      // The point's own PCA normal and centroid are blends across an edge: where its Cur falls below the
-      // cloud's typical (median) Cur the manifold term steps back (as the cube of the ratio: measured on a box,
-      // linear kept the edges no better than MLS) and the neighbours' planes of the prior hold the point.
-      const float alpha_u = alpha * std::pow (std::min (1.0f, frame[u].penalty / typical_penalty), 3.0f);
-      const Eigen::Matrix3f a = alpha_u * nu * nu.transpose () + (1.0f - alpha_u) / c_sum * a_prior;
-      const Eigen::Vector3f b = alpha_u * nu.dot (centroid) * nu + (1.0f - alpha_u) / c_sum * b_prior;
-      Eigen::Vector3f target = x[u] + minimiseNearZero (a, b);
-
-      // Cooling: from iteration full_steps on, each step is a quarter of the one before. At full length points
-      // beside edges keep sliding into the creases, one ring after another (measured: 1.3 sigma per iteration
-      // after 40 iterations, and the edges' error growing), so the stopping rule would never be met.
-      target = x[u] + (target - x[u]) * step_scale;
-      next[u] = target;
-      max_move = std::max (max_move, static_cast<double> ((target - x[u]).norm ()));
     }
     state.updates_seconds += since (start);
     x.swap (next);
@@ -206,67 +277,81 @@ void shrinkPoints (ShrinkState &state, const std::vector<float> &densities, doub
       break;
     }
   }
+  std::vector<Eigen::Vector3f> ().swap (next);
+  releaseFreedMemory ();
 
+  curvature.resize (m);
   refreshFrames ();
 
   // Paper 2.2 and 4: points that could not move onto the surface stay sparse; the density filter takes them.
   // Its support sets come from the graph, re-sorted at the final positions: the points moved by about the
   // noise, so the nearest kDefaultSupportSize of the graph's k are the support set a new kd-tree would find.
   start = Clock::now ();
-  std::vector<float> point_density;
   state.final_sigma = 0.0;
-  double threshold = -1.0;
+  state.kept.assign (m, 1);
   if (o.final_filter)
   {
+    std::vector<float> ().swap (ds);
+    if (!has_duplicates)
+      unique.multiplicity.assign (m, 1);
     const int support = std::min (kDefaultSupportSize, k);
-    const bool has_duplicates = m < n;
-    std::vector<float> sq_dist (m * support, std::numeric_limits<float>::infinity ());
-    std::vector<std::uint32_t> neighbour_mult (has_duplicates ? m * support : 0, 0);
-#pragma omp parallel for schedule(static) num_threads(threads)
-    for (std::ptrdiff_t u = 0; u < static_cast<std::ptrdiff_t> (m); ++u)
+    NeighbourTable nearest (m, support);
+    const long long blocks = static_cast<long long> ((m + NeighbourGraph::kBlock - 1) / NeighbourGraph::kBlock);
+#pragma omp parallel num_threads(threads)
     {
-      std::pair<float, std::uint32_t> row[256];
-      const int count = std::min (degree[u], 256);
-      for (int j = 0; j < count; ++j)
+      std::vector<std::uint32_t> nb (max_degree), kept (support);
+      std::vector<std::pair<float, std::uint32_t>> row (max_degree);
+#pragma omp for schedule(static)
+      for (long long b = 0; b < blocks; ++b)
       {
-        const std::uint32_t i = graph[u * k + j];
-        row[j] = {(x[i] - x[u]).squaredNorm (), i};
-      }
-      const int keep = std::min (count, support);
-      std::partial_sort (row, row + keep, row + count);
-      for (int j = 0; j < keep; ++j)
-      {
-        sq_dist[u * support + j] = row[j].first;
-        if (has_duplicates)
-          neighbour_mult[u * support + j] = unique.multiplicity[row[j].second];
+        const std::size_t begin = static_cast<std::size_t> (b) * NeighbourGraph::kBlock;
+        NeighbourGraph::Cursor cursor (graph, begin);
+        for (std::size_t u = begin, end = std::min (m, begin + NeighbourGraph::kBlock); u < end; ++u)
+        {
+          const int count = cursor.next (nb.data ());
+          for (int j = 0; j < count; ++j)
+            row[j] = {(x[nb[j]] - x[u]).squaredNorm (), nb[j]};
+          // The rows were sorted at the input positions and the points moved by about the noise: nearly sorted,
+          // so insertion sort is quicker than a partial sort (the pairs are distinct: the same order either way).
+          for (int j = 1; j < count; ++j)
+            for (int i = j; i > 0 && row[i] < row[i - 1]; --i)
+              std::swap (row[i], row[i - 1]);
+          const int keep = std::min (count, support);
+          for (int j = 0; j < keep; ++j)
+            kept[j] = row[j].second;
+          nearest.setRow (u, kept.data (), keep);
+        }
+        graph.releaseBlock (static_cast<std::size_t> (b));  // the support sets replace the graph block by block
       }
     }
-    std::vector<std::uint32_t> ().swap (graph);
-    const KernelDensity density (unique.point_to_unique, unique.multiplicity, std::move (sq_dist),
-                                 std::move (neighbour_mult), support, o.threads);
-    KernelDensity::Decision decision = density.decide (0.0, kDefaultWidthFactor);
+    graph.clear ();
+    releaseFreedMemory ();
+    const KernelDensity density (std::move (unique.point_to_unique), std::move (unique.multiplicity),
+                                 x.front ().data (), std::move (nearest), KernelDensity::DistanceSum::EigenNorm,
+                                 o.threads);
+    KernelDensity::Decision decision = density.decide (0.0, kDefaultWidthFactor, true);
     state.final_sigma = decision.sigma;
-    threshold = kDefaultThresholdRatio * decision.mean;
-    point_density = std::move (decision.densities);
+    const double threshold = kDefaultThresholdRatio * decision.mean;
+    for (std::size_t u = 0; u < m; ++u)
+      state.kept[u] = decision.densities[u] > threshold;
+    state.final_density = std::move (decision.densities);
+    state.point_to_unique = density.pointToUnique ();
+  }
+  else
+  {
+    state.final_density = std::move (ds);
+    state.point_to_unique = std::move (unique.point_to_unique);
   }
   state.filter_seconds = since (start);
-
-  state.points.resize (n);
-  state.normals.resize (n);
-  state.penalty.resize (n);
-  state.curvature.resize (n);
-  state.kept.resize (n);
-  state.final_density.resize (n);
-  for (std::size_t i = 0; i < n; ++i)
+  state.shrunk = std::move (x);
+  state.normals.resize (m);
+  state.penalty.resize (m);
+  for (std::size_t u = 0; u < m; ++u)
   {
-    const std::uint32_t u = unique.point_to_unique[i];
-    state.points[i] = x[u];
-    state.normals[i] = frame[u].normal;
-    state.penalty[i] = frame[u].penalty;
-    state.curvature[i] = frame[u].curvature;
-    state.final_density[i] = o.final_filter ? point_density[i] : densities[i];
-    state.kept[i] = !o.final_filter || point_density[i] > threshold;
+    state.normals[u] = frame[u].normal;
+    state.penalty[u] = frame[u].penalty;
   }
+  state.curvature = std::move (curvature);
 }
 
 }  // namespace bayesmesh

@@ -14,8 +14,10 @@ namespace bayesmesh {
 
 namespace {
 
-// Fixed-size blocks make every parallel sum add up in the same order whatever the thread count.
+// Fixed-size blocks make every parallel sum add up in the same order whatever the thread count; a block starts a
+// block of the neighbour table.
 constexpr std::size_t kBlock = 4096;
+static_assert (kBlock % NeighbourTable::kBlock == 0, "a density block starts a block of the table");
 // Terms beyond 4 sigma weigh less than exp(-8) = 3e-4 of the point's own: they no longer matter.
 constexpr double kCutoffSigmas = 4.0;
 
@@ -40,40 +42,48 @@ KernelDensity::KernelDensity (std::vector<Eigen::Vector3f> points, int neighbour
     throw std::invalid_argument ("KernelDensity: too many points");
 
   UniquePoints unique = mergeDuplicates (std::move (points));
+  releaseFreedMemory ();  // the input positions and the sort
   point_to_unique_ = std::move (unique.point_to_unique);
   multiplicity_ = std::move (unique.multiplicity);
-  const std::size_t m = multiplicity_.size ();
-  const bool has_duplicates = m < n;
-  sq_dist_.assign (m * k_, std::numeric_limits<float>::infinity ());
-  if (has_duplicates)
-    neighbour_mult_.assign (m * k_, 0);
-  if (m < 2)
+  own_xyz_ = std::move (unique.xyz);
+  xyz_ = own_xyz_.data ();
+  if (multiplicity_.size () < 2)
     return;
-  forEachNearestNeighbours (unique.xyz, k_, threads_, [&] (std::size_t u, const int *nb, const float *d2, int count) {
-    std::copy (d2, d2 + count, &sq_dist_[u * k_]);
-    if (has_duplicates)
-      for (int j = 0; j < count; ++j)
-        neighbour_mult_[u * k_ + j] = multiplicity_[nb[j]];
-  });
-
+  support_ = nearestNeighbourTable (own_xyz_.data (), multiplicity_.size (), k_, threads_);
   summarise ();
 }
 
 KernelDensity::KernelDensity (std::vector<std::uint32_t> point_to_unique, std::vector<std::uint32_t> multiplicity,
-                              std::vector<float> sq_dist, std::vector<std::uint32_t> neighbour_multiplicity,
-                              int neighbours, int threads)
-  : k_ (neighbours), threads_ (threads), point_to_unique_ (std::move (point_to_unique)),
-    multiplicity_ (std::move (multiplicity)), sq_dist_ (std::move (sq_dist)),
-    neighbour_mult_ (std::move (neighbour_multiplicity))
+                              const float *xyz, NeighbourTable support, DistanceSum sum, int threads)
+  : k_ (support.width ()), threads_ (threads), point_to_unique_ (std::move (point_to_unique)),
+    multiplicity_ (std::move (multiplicity)), xyz_ (xyz), support_ (std::move (support)), sum_ (sum)
 {
-  if (k_ < 1 || sq_dist_.size () != multiplicity_.size () * k_ ||
-      (!neighbour_mult_.empty () && neighbour_mult_.size () != sq_dist_.size ()))
-    throw std::invalid_argument ("KernelDensity: the neighbour table does not match");
-  if (multiplicity_.size () >= 2)
+  if (support_.size () != multiplicity_.size ())
+    throw std::invalid_argument ("KernelDensity: the neighbour lists do not match the points");
+  if (multiplicity_.size () >= 2 && k_ >= 1)
     summarise ();
 }
 
-KernelDensity::Decision KernelDensity::decide (double user_sigma, double width_factor) const
+namespace {
+
+// The two ways the neighbour lists' squared distances were first summed (DistanceSum), reproduced bitwise.
+template <KernelDensity::DistanceSum Sum>
+inline float squaredDistanceOf (const float *p, const float *q)
+{
+  if (Sum == KernelDensity::DistanceSum::EigenNorm)
+    return (Eigen::Map<const Eigen::Vector3f> (q) - Eigen::Map<const Eigen::Vector3f> (p)).squaredNorm ();
+  float d = 0.0f;
+  for (int c = 0; c < 3; ++c)
+  {
+    const float t = p[c] - q[c];
+    d += t * t;
+  }
+  return d;
+}
+
+}  // namespace
+
+KernelDensity::Decision KernelDensity::decide (double user_sigma, double width_factor, bool per_distinct_point) const
 {
   Decision d;
   if (user_sigma > 0.0)
@@ -83,91 +93,197 @@ KernelDensity::Decision KernelDensity::decide (double user_sigma, double width_f
     d.entropy_sigma = minimiseEntropy (&d.curve);
     d.sigma = width_factor * d.entropy_sigma;
   }
-  if (d.sigma > 0.0)
-    d.densities = densities (d.sigma);
-  else
-    d.densities.assign (size (), 1.0f);
+  std::vector<float> distinct =
+      d.sigma > 0.0 ? distinctDensities (d.sigma) : std::vector<float> (uniqueSize (), 1.0f);
+  // The mean over the input points, summed in their order.
   double sum = 0.0;
-  for (const float v : d.densities)
-    sum += v;
-  d.mean = d.densities.empty () ? 0.0 : sum / static_cast<double> (d.densities.size ());
+  for (const std::uint32_t u : point_to_unique_)
+    sum += distinct[u];
+  d.mean = point_to_unique_.empty () ? 0.0 : sum / static_cast<double> (point_to_unique_.size ());
+  if (per_distinct_point)
+    d.densities = std::move (distinct);
+  else
+  {
+    d.densities.resize (point_to_unique_.size ());
+    for (std::size_t i = 0; i < d.densities.size (); ++i)
+      d.densities[i] = distinct[point_to_unique_[i]];
+  }
   return d;
 }
 
 void KernelDensity::summarise ()
 {
+  if (sum_ == DistanceSum::EigenNorm)
+    summariseWith<DistanceSum::EigenNorm> ();
+  else
+    summariseWith<DistanceSum::KdTree> ();
+}
+
+template <KernelDensity::DistanceSum Sum>
+void KernelDensity::summariseWith ()
+{
   const std::size_t m = multiplicity_.size ();
   std::vector<float> nearest (m), kth (m);
+  std::vector<std::uint32_t> nb (static_cast<std::size_t> (std::max (1, support_.width ())));
+  NeighbourTable::Reader cursor (support_, 0);
+  const float inf = std::numeric_limits<float>::infinity ();
   for (std::size_t u = 0; u < m; ++u)
   {
-    nearest[u] = std::sqrt (sq_dist_[u * k_]);
+    const int count = cursor.next (nb.data ());
+    const float *p = xyz_ + 3 * u;
+    auto d2 = [&] (int j) { return squaredDistanceOf<Sum> (p, xyz_ + 3 * static_cast<std::size_t> (nb[j])); };
+    nearest[u] = std::sqrt (count > 0 ? d2 (0) : inf);
     // The k-th neighbour, or the farthest one there is when fewer than k points exist.
-    int last = k_ - 1;
-    while (last > 0 && !std::isfinite (sq_dist_[u * k_ + last]))
+    int last = count - 1;
+    while (last > 0 && !std::isfinite (d2 (last)))
       --last;
-    kth[u] = std::sqrt (sq_dist_[u * k_ + last]);
+    kth[u] = std::sqrt (last >= 0 ? d2 (last) : inf);
   }
   spacing_ = median (std::move (nearest));
   reach_ = median (std::move (kth));
 }
 
-void KernelDensity::uniqueDensities (double sigma, std::vector<double> &out) const
+template <typename Visit>
+void KernelDensity::forEachUniqueDensity (const double *sigmas, int count, Visit &&visit) const
+{
+  if (sum_ == DistanceSum::EigenNorm)
+    densityPass<DistanceSum::EigenNorm> (sigmas, count, visit);
+  else
+    densityPass<DistanceSum::KdTree> (sigmas, count, visit);
+}
+
+template <KernelDensity::DistanceSum Sum, typename Visit>
+void KernelDensity::densityPass (const double *sigmas, int count, Visit &visit) const
 {
   const std::size_t m = multiplicity_.size ();
-  out.resize (m);
-  const float inv_two_sigma2 = static_cast<float> (1.0 / (2.0 * sigma * sigma));
-  const float cutoff = static_cast<float> (kCutoffSigmas * kCutoffSigmas * sigma * sigma);
-  const bool weighted = !neighbour_mult_.empty ();
-  const long long blocks = static_cast<long long> ((m + kBlock - 1) / kBlock);
-#pragma omp parallel for schedule(static) num_threads(threadCount (threads_))
-  for (long long b = 0; b < blocks; ++b)
+  std::vector<float> inv_two_sigma2 (count), cutoff (count);
+  float max_cutoff = 0.0f;
+  for (int s = 0; s < count; ++s)
   {
-    const std::size_t end = std::min<std::size_t> (m, (b + 1) * kBlock);
-    for (std::size_t u = static_cast<std::size_t> (b) * kBlock; u < end; ++u)
+    inv_two_sigma2[s] = static_cast<float> (1.0 / (2.0 * sigmas[s] * sigmas[s]));
+    cutoff[s] = static_cast<float> (kCutoffSigmas * kCutoffSigmas * sigmas[s] * sigmas[s]);
+    max_cutoff = std::max (max_cutoff, cutoff[s]);
+  }
+  const bool weighted = multiplicity_.size () < point_to_unique_.size ();
+  const int degree = std::max (1, support_.width ());
+  const long long blocks = static_cast<long long> ((m + kBlock - 1) / kBlock);
+#pragma omp parallel num_threads(threadCount (threads_))
+  {
+    std::vector<std::uint32_t> nb (degree);
+    std::vector<float> d (degree), w (degree), block_sums (kBlock * static_cast<std::size_t> (count));
+    float *dk = d.data (), *wk = w.data ();
+#pragma omp for schedule(static)
+    for (long long b = 0; b < blocks; ++b)
     {
-      const float *d = &sq_dist_[u * k_];
-      // The point itself (and its copies) weigh exp(0) = 1 each; at most k terms, so float suffices.
-      float sum = static_cast<float> (multiplicity_[u]);
-      for (int j = 0; j < k_ && d[j] <= cutoff; ++j)
-        sum += (weighted ? static_cast<float> (neighbour_mult_[u * k_ + j]) : 1.0f) * std::exp (-d[j] * inv_two_sigma2);
-      out[u] = sum;
+      const std::size_t begin = static_cast<std::size_t> (b) * kBlock, end = std::min<std::size_t> (m, begin + kBlock);
+      NeighbourTable::Reader cursor (support_, begin);
+      for (std::size_t u = begin; u < end; ++u)
+      {
+        // Nearest first: the distances past the widest cutoff are not needed.
+        const float *p = xyz_ + 3 * u;
+        if (count == 1)
+        {
+          // One width (the golden-section steps): each term as its neighbour is read, no arrays (a third faster).
+          const float c = cutoff[0], f = inv_two_sigma2[0];
+          float sum = static_cast<float> (multiplicity_[u]);
+          cursor.nextWhile ([&] (std::uint32_t i) {
+            const float di = squaredDistanceOf<Sum> (p, xyz_ + 3 * static_cast<std::size_t> (i));
+            if (!(di <= c))
+              return false;
+            sum += (weighted ? static_cast<float> (multiplicity_[i]) : 1.0f) * std::exp (-di * f);
+            return true;
+          });
+          block_sums[u - begin] = sum;
+          continue;
+        }
+        const int row = cursor.next (nb.data ());
+        int known = 0;
+        while (known < row)
+        {
+          const std::uint32_t i = nb[known];
+          const float di = squaredDistanceOf<Sum> (p, xyz_ + 3 * static_cast<std::size_t> (i));
+          if (!(di <= max_cutoff))
+            break;
+          dk[known] = di;
+          wk[known] = weighted ? static_cast<float> (multiplicity_[i]) : 1.0f;
+          ++known;
+        }
+        for (int s = 0; s < count; ++s)
+        {
+          // The point itself (and its copies) weigh exp(0) = 1 each; at most k terms, so float suffices.
+          const float c = cutoff[s], f = inv_two_sigma2[s];
+          float sum = static_cast<float> (multiplicity_[u]);
+          for (int j = 0; j < known && dk[j] <= c; ++j)
+            sum += wk[j] * std::exp (-dk[j] * f);
+          block_sums[(u - begin) * count + s] = sum;
+        }
+      }
+      visit (static_cast<std::size_t> (b), begin, end, block_sums.data ());
     }
   }
 }
 
+std::vector<float> KernelDensity::distinctDensities (double sigma) const
+{
+  const double inv_n = 1.0 / static_cast<double> (point_to_unique_.size ());
+  std::vector<float> out (multiplicity_.size ());
+  forEachUniqueDensity (&sigma, 1, [&] (std::size_t, std::size_t begin, std::size_t end, const float *sums) {
+    for (std::size_t u = begin; u < end; ++u)
+      out[u] = static_cast<float> (static_cast<double> (sums[u - begin]) * inv_n);
+  });
+  return out;
+}
+
 std::vector<float> KernelDensity::densities (double sigma) const
 {
-  std::vector<double> unique;
-  uniqueDensities (sigma, unique);
-  const double inv_n = 1.0 / static_cast<double> (point_to_unique_.size ());
+  const std::vector<float> distinct = distinctDensities (sigma);
   std::vector<float> out (point_to_unique_.size ());
   for (std::size_t i = 0; i < out.size (); ++i)
-    out[i] = static_cast<float> (unique[point_to_unique_[i]] * inv_n);
+    out[i] = distinct[point_to_unique_[i]];
   return out;
 }
 
 double KernelDensity::entropy (double sigma) const
 {
-  if (point_to_unique_.empty ())
-    return 0.0;
-  std::vector<double> d;
-  uniqueDensities (sigma, d);
-  // En = log S - (1/S) sum_k D_k log D_k with S = sum_k D_k; the 1/n of (1) cancels. Summed per block.
-  const std::size_t m = d.size ();
+  return entropies ({sigma})[0];
+}
+
+std::vector<double> KernelDensity::entropies (const std::vector<double> &sigmas) const
+{
+  const int count = static_cast<int> (sigmas.size ());
+  std::vector<double> out (count, 0.0);
+  if (point_to_unique_.empty () || count == 0)
+    return out;
+  // En = log S - (1/S) sum_k D_k log D_k with S = sum_k D_k; the 1/n of (1) cancels. Summed per block in the
+  // order of the points, then over the blocks in order: the same sums whatever the thread count.
+  const std::size_t m = multiplicity_.size ();
   const std::size_t blocks = (m + kBlock - 1) / kBlock;
-  double s = 0.0, t = 0.0;
-  for (std::size_t b = 0; b < blocks; ++b)
-  {
-    double sb = 0.0, tb = 0.0;
-    for (std::size_t u = b * kBlock, end = std::min (m, (b + 1) * kBlock); u < end; ++u)
+  std::vector<double> s_block (blocks * count, 0.0), t_block (blocks * count, 0.0);
+  forEachUniqueDensity (sigmas.data (), count, [&] (std::size_t b, std::size_t begin, std::size_t end, const float *sums) {
+    for (int s = 0; s < count; ++s)
     {
-      sb += multiplicity_[u] * d[u];
-      tb += multiplicity_[u] * d[u] * std::log (d[u]);
+      double sb = 0.0, tb = 0.0;
+      for (std::size_t u = begin; u < end; ++u)
+      {
+        const double d = sums[(u - begin) * count + s];
+        sb += multiplicity_[u] * d;
+        tb += multiplicity_[u] * d * std::log (d);
+      }
+      s_block[b * count + s] = sb;
+      t_block[b * count + s] = tb;
     }
-    s += sb;
-    t += tb;
+  });
+  for (int s = 0; s < count; ++s)
+  {
+    double total_s = 0.0, total_t = 0.0;
+    for (std::size_t b = 0; b < blocks; ++b)
+    {
+      total_s += s_block[b * count + s];
+      total_t += t_block[b * count + s];
+    }
+    out[s] = std::log (total_s) - total_t / total_s;
   }
-  return std::log (s) - t / s;
+  return out;
 }
 
 double KernelDensity::minimiseEntropy (std::vector<EntropySample> *curve) const
@@ -184,11 +300,15 @@ double KernelDensity::minimiseEntropy (std::vector<EntropySample> *curve) const
     return samples.back ().entropy;
   };
 
-  // Scan: two samples an octave from far below the spacing (En ~ log n) up to the table's reach.
+  // Scan: two samples an octave from far below the spacing (En ~ log n) up to the table's reach, in one pass.
   const double lo = spacing_ / 64.0, hi = std::max (reach_, 2.0 * spacing_);
   const double step = std::sqrt (2.0);
+  std::vector<double> scan;
   for (double s = lo; s <= hi * 1.0001; s *= step)
-    sample (s);
+    scan.push_back (s);
+  const std::vector<double> scanned = entropies (scan);
+  for (std::size_t i = 0; i < scan.size (); ++i)
+    samples.push_back ({scan[i], scanned[i]});
   std::size_t best = 0;
   for (std::size_t i = 1; i < samples.size (); ++i)
     if (samples[i].entropy < samples[best].entropy)

@@ -8,6 +8,7 @@ function(bayesmesh_add_test name)
 endfunction()
 
 bayesmesh_add_test(test_point_io)
+bayesmesh_add_test(test_neighbours)
 bayesmesh_add_test(test_synthetic_shapes)
 bayesmesh_add_test(test_density_outlier_filter)
 bayesmesh_add_test(test_curvature_weight_estimation)

@@ -5,6 +5,7 @@
 
 #include <pcl/surface/processing.h>
 
+#include <utility>
 #include <vector>
 
 namespace bayesmesh {
@@ -56,10 +57,11 @@ public:
   /** Called after every iteration with its number (from 1) and its largest move over sigma (progress). */
   void setIterationCallback (const std::function<void (int, double)> &callback) { options_.on_iteration = callback; }
 
-  /** Densities Ds (1), one per point of the input cloud, and their window width sigma. */
-  void setDensities (const std::vector<float> &densities, double sigma)
+  /** Densities Ds (1), one per point of the input cloud, and their window width sigma (moved in if given as an
+    * rvalue: no second copy). */
+  void setDensities (std::vector<float> densities, double sigma)
   {
-    densities_ = densities;
+    densities_ = std::move (densities);
     sigma_ = sigma;
   }
 

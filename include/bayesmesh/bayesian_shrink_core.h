@@ -6,6 +6,7 @@
 
 #include <chrono>
 #include <cstddef>
+#include <cstdint>
 #include <functional>
 #include <vector>
 
@@ -25,26 +26,30 @@ struct ShrinkOptions
   std::function<void (int iteration, double largest_move_over_sigma)> on_iteration;
 };
 
+/** The results are per distinct point (exact duplicates move together): point_to_unique maps every input point
+  * to its distinct point, so that no per-input-point copy of them exists next to the caller's output. */
 struct ShrinkState
 {
-  std::vector<Eigen::Vector3f> points;   // in: positions; out: shrunk positions
-  std::vector<Eigen::Vector3f> normals;  // out: PCA normals at the final positions (unoriented)
-  std::vector<float> penalty;            // out: Cur (4) at the final positions
-  std::vector<float> curvature;          // out: surface variation l1 / (l1 + l2 + l3)
+  std::vector<Eigen::Vector3f> points;          // in: positions, one per input point (released)
+  std::vector<std::uint32_t> point_to_unique;   // out: the distinct point of each input point
+  std::vector<Eigen::Vector3f> shrunk;          // out: shrunk positions
+  std::vector<Eigen::Vector3f> normals;         // out: PCA normals at the final positions (unoriented)
+  std::vector<float> penalty;                   // out: Cur (4) at the final positions
+  std::vector<float> curvature;                 // out: surface variation l1 / (l1 + l2 + l3)
   int iterations = 0;
-  double last_displacement = 0.0;        // the largest move of the last iteration
+  double last_displacement = 0.0;               // the largest move of the last iteration
   bool converged = false;
-  std::vector<char> kept;                // out: per point, whether the final density filter kept it
-  std::vector<float> final_density;      // out: per point, its density (1) after the shrink
-  double final_sigma = 0.0;              // out: the final filter's window width
-  double graph_seconds = 0.0;            // where the time went: the neighbour graph,
-  double frames_seconds = 0.0;           // the PCA frames and weights,
-  double updates_seconds = 0.0;          // the updates,
-  double filter_seconds = 0.0;           // and the final filter
+  std::vector<char> kept;                       // out: whether the final density filter kept the point
+  std::vector<float> final_density;             // out: its density (1) after the shrink
+  double final_sigma = 0.0;                     // out: the final filter's window width
+  double graph_seconds = 0.0;                   // where the time went: the neighbour graph,
+  double frames_seconds = 0.0;                  // the PCA frames and weights,
+  double updates_seconds = 0.0;                 // the updates,
+  double filter_seconds = 0.0;                  // and the final filter
 };
 
-/** Runs the iteration on \a state.points with fixed densities Ds (1) and window width sigma, then (unless
-  * disabled) the density filter of paper 2.2 on the result, over the same neighbour graph. */
+/** Runs the iteration on \a state.points with fixed densities Ds (1) (one per input point) and window width
+  * sigma, then (unless disabled) the density filter of paper 2.2 on the result, over the same neighbour graph. */
 void shrinkPoints (ShrinkState &state, const std::vector<float> &densities, double sigma, const ShrinkOptions &options);
 
 }  // namespace bayesmesh

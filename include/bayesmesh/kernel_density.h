@@ -2,6 +2,8 @@
 // Kernel density (1) and its entropy (2) over a fixed neighbour table: the non-template core shared by
 // DensityOutlierFilter and CurvatureWeightEstimation (compiled once, whatever the point type).
 
+#include <bayesmesh/neighbours.h>
+
 #include <Eigen/Core>
 
 #include <cstddef>
@@ -22,30 +24,48 @@ struct EntropySample
   double entropy;
 };
 
-/** Squared distances from every point to its k nearest distinct neighbours, found in one kd-tree pass.
+/** Kernel densities over each point's k nearest distinct neighbours, found once (one kd-tree pass).
   *
   * Exact duplicates are merged first and carried as a multiplicity: a kd-tree over many identical points
   * degrades to a linear scan per query (PCL issue #1146), and a neighbour list full of copies of the point
-  * itself says nothing about the density around it. Densities for any sigma are then sums over this table,
-  * so searching sigma costs no further tree queries.
+  * itself says nothing about the density around it. Densities for any sigma are then sums over these
+  * neighbours, so searching sigma costs no further tree queries. The neighbours are kept as a NeighbourTable
+  * (16-bit index differences) and their squared distances recomputed from the positions at every evaluation,
+  * exactly as first summed: a table of k floats a point was the largest array of the filter (96 bytes a point
+  * at k = 24, against 48).
   */
 class KernelDensity
 {
 public:
+  /** How the squared distances of the neighbour lists were summed: recomputed the same way they are bitwise the
+    * same, and so are the densities. */
+  enum class DistanceSum
+  {
+    KdTree,     // FLANN's L2_Simple: ((dx^2 + dy^2) + dz^2), the kd-tree pass's order
+    EigenNorm,  // Eigen's (p - q).squaredNorm () on Vector3f: dx^2 + (dy^2 + dz^2)
+  };
+
   /** \param points finite points, released as soon as the duplicates are merged (peak memory);
     * \param neighbours k (distinct neighbours per point); \param threads 0 = OpenMP default. */
   KernelDensity (std::vector<Eigen::Vector3f> points, int neighbours, int threads);
 
-  /** From a neighbour table another stage already has: row u of \a sq_dist (k entries) holds the squared
-    * distances from distinct point u to its nearest distinct neighbours, ascending, +inf past the last;
-    * \a neighbour_multiplicity has the same shape, or is empty when every point is distinct. */
+  /** From neighbour lists another stage already has: row u of \a support lists distinct point u's nearest
+    * distinct neighbours, nearest first; \a xyz holds 3 floats a distinct point and must outlive this object;
+    * \a sum says how the order of \a support was measured. */
   KernelDensity (std::vector<std::uint32_t> point_to_unique, std::vector<std::uint32_t> multiplicity,
-                 std::vector<float> sq_dist, std::vector<std::uint32_t> neighbour_multiplicity, int neighbours,
-                 int threads);
+                 const float *xyz, NeighbourTable support, DistanceSum sum, int threads);
+
+  // The positions may be this object's own: a copy would read the original's.
+  KernelDensity (const KernelDensity &) = delete;
+  KernelDensity &operator= (const KernelDensity &) = delete;
+  KernelDensity (KernelDensity &&) = default;
 
   std::size_t size () const { return point_to_unique_.size (); }
   std::size_t uniqueSize () const { return multiplicity_.size (); }
   int neighbours () const { return k_; }
+  /** The distinct point of each input point, and how many input points each distinct point stands for. */
+  const std::vector<std::uint32_t> &pointToUnique () const { return point_to_unique_; }
+  const std::vector<std::uint32_t> &multiplicity () const { return multiplicity_; }
 
   /** Median distance to the nearest distinct neighbour: the sampling scale the sigma search starts from. */
   double spacing () const { return spacing_; }
@@ -72,23 +92,37 @@ public:
     double sigma = 0.0;
     double entropy_sigma = 0.0;
     double mean = 0.0;
-    std::vector<float> densities;
+    std::vector<float> densities;  // per input point, or per distinct point if asked
     std::vector<EntropySample> curve;
   };
-  Decision decide (double user_sigma, double width_factor) const;
+  Decision decide (double user_sigma, double width_factor, bool per_distinct_point = false) const;
 
 private:
   void summarise ();
+  template <DistanceSum Sum>
+  void summariseWith ();
 
-  // Density per unique point, times n (the 1/n of (1) is applied by the callers that need it).
-  void uniqueDensities (double sigma, std::vector<double> &out) const;
+  // Per distinct point, (1) without its 1/n (times n), as float, for each sigma: visit (block, begin, end, sums)
+  // once a block of rows, sums[(u - begin) * count + s].
+  template <typename Visit>
+  void forEachUniqueDensity (const double *sigmas, int count, Visit &&visit) const;
+  template <DistanceSum Sum, typename Visit>
+  void densityPass (const double *sigmas, int count, Visit &visit) const;
+
+  // Per distinct point, (1) at sigma, as the float the per-point value is.
+  std::vector<float> distinctDensities (double sigma) const;
+
+  // (2) for several sigmas in one pass over the neighbours.
+  std::vector<double> entropies (const std::vector<double> &sigmas) const;
 
   int k_;
   int threads_;
   std::vector<std::uint32_t> point_to_unique_;
   std::vector<std::uint32_t> multiplicity_;
-  std::vector<float> sq_dist_;               // uniqueSize() x k, ascending per row, +inf where none
-  std::vector<std::uint32_t> neighbour_mult_; // same shape; empty when every point is distinct
+  std::vector<float> own_xyz_;  // the merged points, when this object merged them
+  const float *xyz_ = nullptr;
+  NeighbourTable support_;      // nearest first; rows shorter than k only when fewer points exist
+  DistanceSum sum_ = DistanceSum::KdTree;
   double spacing_ = 0.0;
   double reach_ = 0.0;
 };

@@ -3,6 +3,7 @@
 #include <bayesmesh/bayesian_shrink.h>
 #include <bayesmesh/density_outlier_filter.h>
 
+#include <bayesmesh/neighbours.h>
 #include <cmath>
 #include <limits>
 
@@ -58,26 +59,39 @@ void bayesmesh::BayesianShrink<PointInT, PointOutT>::performProcessing (pcl::Poi
     sigma_ = filter.getSigma ();
   }
 
+  // The points that take part: finite, with a finite density. When they are the whole cloud in order (the usual
+  // case), neither the indices nor the densities are copied (peak memory); otherwise origin maps them back.
+  auto usable = [&] (pcl::index_t i) {
+    const PointInT &p = cloud[i];
+    return std::isfinite (p.x) && std::isfinite (p.y) && std::isfinite (p.z) && std::isfinite (densities_[i]);
+  };
+  bool whole_cloud = selected.size () == cloud.size ();
+  for (std::size_t j = 0; whole_cloud && j < selected.size (); ++j)
+    whole_cloud = selected[j] == static_cast<pcl::index_t> (j) && usable (selected[j]);
   ShrinkState state;
   pcl::Indices origin;
   std::vector<float> ds;
+  state.points.reserve (selected.size ());
   for (const auto i : selected)
   {
-    const PointInT &p = cloud[i];
-    if (std::isfinite (p.x) && std::isfinite (p.y) && std::isfinite (p.z) && std::isfinite (densities_[i]))
+    if (!whole_cloud && !usable (i))
     {
-      state.points.emplace_back (p.x, p.y, p.z);
+      removed_.push_back (i);
+      continue;
+    }
+    state.points.emplace_back (cloud[i].x, cloud[i].y, cloud[i].z);
+    if (!whole_cloud)
+    {
       origin.push_back (i);
       ds.push_back (densities_[i]);
     }
-    else
-      removed_.push_back (i);
   }
   if (state.points.empty ())
     return;
+  auto source = [&] (std::size_t j) { return whole_cloud ? static_cast<pcl::index_t> (j) : origin[j]; };
   // Fewer than two distinct points have no sigma: shrinkPoints then moves nothing.
   options_.final_filter = final_filter_;
-  shrinkPoints (state, ds, sigma_, options_);
+  shrinkPoints (state, whole_cloud ? densities_ : ds, sigma_, options_);
   timings_.graph = state.graph_seconds;
   timings_.frames = state.frames_seconds;
   timings_.updates = state.updates_seconds;
@@ -86,17 +100,24 @@ void bayesmesh::BayesianShrink<PointInT, PointOutT>::performProcessing (pcl::Poi
   converged_ = state.converged;
 
   timings_.final_filter = state.filter_seconds;
-  for (std::size_t j = 0; j < state.points.size (); ++j)
+  releaseFreedMemory ();  // the stage's own arrays, before the output cloud
+  const std::size_t count = state.point_to_unique.size ();
+  std::size_t kept = 0;
+  for (std::size_t j = 0; j < count; ++j)
+    kept += state.kept[state.point_to_unique[j]] ? 1 : 0;
+  output.reserve (kept);  // exactly: a growing cloud copies itself
+  for (std::size_t j = 0; j < count; ++j)
   {
-    if (!state.kept[j])
+    const std::uint32_t u = state.point_to_unique[j];
+    if (!state.kept[u])
     {
-      removed_.push_back (origin[j]);
+      removed_.push_back (source (j));
       continue;
     }
     PointOutT p;
-    pcl::copyPoint (cloud[origin[j]], p);  // carries colour, intensity, ... where both types have them
-    p.getVector3fMap () = state.points[j];
-    detail::writeShrunk (p, state.normals[j], state.curvature[j], state.penalty[j], state.final_density[j]);
+    pcl::copyPoint (cloud[source (j)], p);  // carries colour, intensity, ... where both types have them
+    p.getVector3fMap () = state.shrunk[u];
+    detail::writeShrunk (p, state.normals[u], state.curvature[u], state.penalty[u], state.final_density[u]);
     output.push_back (p);
   }
   output.width = static_cast<std::uint32_t> (output.size ());

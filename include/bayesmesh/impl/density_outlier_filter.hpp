@@ -2,6 +2,7 @@
 
 #include <bayesmesh/density_outlier_filter.h>
 
+#include <bayesmesh/neighbours.h>
 #include <cmath>
 #include <limits>
 
@@ -17,18 +18,25 @@ void bayesmesh::DensityOutlierFilter<PointT>::applyFilter (pcl::Indices &indices
   sigma_ = entropy_sigma_ = mean_density_ = 0.0;
   non_finite_ = 0;
 
-  // Only finite points take part; the kd-tree would otherwise search garbage (PCL issue #5531).
+  // Only finite points take part; the kd-tree would otherwise search garbage (PCL issue #5531). When they are the
+  // whole cloud in order (the usual case), origin (which maps them back) is not made (peak memory).
+  auto finite = [&] (pcl::index_t i) {
+    const PointT &p = cloud[i];
+    return std::isfinite (p.x) && std::isfinite (p.y) && std::isfinite (p.z);
+  };
+  bool whole_cloud = selected.size () == cloud.size ();
+  for (std::size_t j = 0; whole_cloud && j < selected.size (); ++j)
+    whole_cloud = selected[j] == static_cast<pcl::index_t> (j) && finite (selected[j]);
   std::vector<Eigen::Vector3f> points;
   pcl::Indices origin;
   points.reserve (selected.size ());
-  origin.reserve (selected.size ());
   for (const auto i : selected)
   {
-    const PointT &p = cloud[i];
-    if (std::isfinite (p.x) && std::isfinite (p.y) && std::isfinite (p.z))
+    if (whole_cloud || finite (i))
     {
-      points.emplace_back (p.x, p.y, p.z);
-      origin.push_back (i);
+      points.emplace_back (cloud[i].x, cloud[i].y, cloud[i].z);
+      if (!whole_cloud)
+        origin.push_back (i);
     }
     else
     {
@@ -45,6 +53,7 @@ void bayesmesh::DensityOutlierFilter<PointT>::applyFilter (pcl::Indices &indices
 
   KernelDensity::Decision decision =
       KernelDensity (std::move (points), k_, threads_).decide (user_sigma_, width_factor_);
+  releaseFreedMemory ();  // the neighbour lists and the merged points
   sigma_ = decision.sigma;
   entropy_sigma_ = decision.entropy_sigma;
   mean_density_ = decision.mean;
@@ -53,14 +62,15 @@ void bayesmesh::DensityOutlierFilter<PointT>::applyFilter (pcl::Indices &indices
   const double xi = ratio_ * mean_density_;
 
   densities_.assign (cloud.size (), std::numeric_limits<float>::quiet_NaN ());
-  for (std::size_t j = 0; j < origin.size (); ++j)
+  indices.reserve (ds.size ());  // no growth copies
+  for (std::size_t j = 0; j < ds.size (); ++j)
   {
-    densities_[origin[j]] = ds[j];
+    const pcl::index_t i = whole_cloud ? static_cast<pcl::index_t> (j) : origin[j];
+    densities_[i] = ds[j];
     const bool dense = ds[j] > xi;
     if (dense != this->negative_)
-      indices.push_back (origin[j]);
+      indices.push_back (i);
     else if (this->extract_removed_indices_)
-      this->removed_indices_->push_back (origin[j]);
+      this->removed_indices_->push_back (i);
   }
 }
-
