@@ -9,6 +9,7 @@
 #include <Eigen/Geometry>
 
 #include <algorithm>
+#include <cmath>
 #include <cstdint>
 #include <limits>
 #include <queue>
@@ -25,6 +26,7 @@ constexpr std::size_t kMinComponentTriangles = 8;
 constexpr double kMinClosedFragment = 1e-3;
 // A loop this short on a closed surface is a hole whatever its turn, which bent over a crease is unreliable.
 constexpr std::size_t kAlwaysHoleEdges = 8;
+constexpr float kPi = 3.14159265f;
 
 std::uint64_t edgeKey (int a, int b)
 {
@@ -63,6 +65,8 @@ public:
     index (tris_.size () - 1);
     return tris_.size () - 1;
   }
+  /** Makes room for one more vertex (its index is the previous count). */
+  void addVertex () { by_vertex_.emplace_back (); }
   void kill (std::size_t t) { alive_[t] = 0; }
   bool alive (std::size_t t) const { return alive_[t] != 0; }
   const Triangle &operator[] (std::size_t t) const { return tris_[t]; }
@@ -212,6 +216,171 @@ bool turnsLikeAHole (const std::vector<int> &loop, const TriangleSet &tris, cons
   if (loop.size () <= kAlwaysHoleEdges || turn.dot (facing) > 0.0f)
     return true;
   return any < tris.size () && 0.5 * turn.norm () < 0.1 * componentArea (tris, vertex, any);
+}
+
+// The triangle t with edge a-b as its first edge, in its own direction (a, b, c), or false if it has no a -> b.
+bool rotateToEdge (const Triangle &t, int a, int b, Triangle &out)
+{
+  for (int e = 0; e < 3; ++e)
+    if (t[e] == a && t[(e + 1) % 3] == b)
+    {
+      out = {a, b, t[(e + 2) % 3]};
+      return true;
+    }
+  return false;
+}
+
+float angleAt (const Eigen::Vector3f &apex, const Eigen::Vector3f &p, const Eigen::Vector3f &q)
+{
+  const Eigen::Vector3f u = p - apex, v = q - apex;
+  return std::atan2 (u.cross (v).norm (), u.dot (v));
+}
+
+// Large holes subdivided to the surrounding density (after Liepa 2003, own implementation): a fill triangle is
+// split at its centroid while the centroid is farther than the local edge length / sqrt 2 from each of its
+// corners, the local edge length of a new vertex being the mean of the triangle's corners' and that of a loop
+// vertex the mean length of its edges outside the fill; after each round the fill's interior edges are flipped
+// until every one is locally Delaunay (opposite angles summing to at most pi). The new vertices then relax to the
+// mean of their neighbours (umbrella fairing, the loop held fixed), so the patch spans the hole smoothly instead
+// of lying in the plane of its first ears. \a patch: the fill's triangles; grows with the new ones.
+void refineFill (TriangleSet &tris, std::vector<Eigen::Vector3f> &vertex, std::vector<Eigen::Vector3f> &vertex_normal,
+                 std::vector<std::size_t> &patch, const std::vector<int> &loop)
+{
+  std::unordered_map<int, float> scale;  // local edge length
+  std::vector<char> in_patch (tris.size (), 0);
+  for (const auto t : patch)
+    in_patch[t] = 1;
+  auto inPatch = [&] (std::size_t t) { return t < in_patch.size () && in_patch[t]; };
+  for (const int v : loop)
+  {
+    float sum = 0.0f;
+    int count = 0;
+    for (const auto t : tris.atVertex (v))
+      if (!inPatch (t))
+        for (int e = 0; e < 3; ++e)
+          if (tris[t][e] == v)
+          {
+            // Each edge at v is seen from both of its triangles: counted twice, the mean is the same.
+            sum += (vertex[tris[t][(e + 1) % 3]] - vertex[v]).norm () + (vertex[tris[t][(e + 2) % 3]] - vertex[v]).norm ();
+            count += 2;
+          }
+    if (count == 0)
+      return;  // a loop vertex with no triangle outside the fill: no density to match
+    scale[v] = sum / static_cast<float> (count);
+  }
+  auto addToPatch = [&] (const Triangle &tri) {
+    const std::size_t t = tris.add (tri);
+    in_patch.resize (tris.size (), 0);
+    in_patch[t] = 1;
+    patch.push_back (t);
+    return t;
+  };
+  // Flips interior edge a-b of the patch when it is not locally Delaunay; returns whether it did.
+  auto relax = [&] (int a, int b) {
+    const std::vector<std::size_t> on = tris.onEdge (a, b);
+    if (on.size () != 2 || !inPatch (on[0]) || !inPatch (on[1]))
+      return false;
+    Triangle t1, t2;
+    std::size_t s1 = on[0], s2 = on[1];
+    if (!rotateToEdge (tris[s1], a, b, t1))
+      std::swap (s1, s2);
+    if (!rotateToEdge (tris[s1], a, b, t1) || !rotateToEdge (tris[s2], b, a, t2))
+      return false;
+    const int c = t1[2], d = t2[2];
+    if (c == d || !tris.onEdge (c, d).empty ())
+      return false;
+    if (angleAt (vertex[c], vertex[a], vertex[b]) + angleAt (vertex[d], vertex[a], vertex[b]) <= kPi + 1e-4f)
+      return false;
+    tris.kill (s1);
+    tris.kill (s2);
+    addToPatch ({a, d, c});
+    addToPatch ({d, b, c});
+    return true;
+  };
+  auto relaxAll = [&] {
+    for (int pass = 0; pass < 20; ++pass)
+    {
+      bool flipped = false;
+      const std::vector<std::size_t> current = patch;
+      for (const auto t : current)
+        if (tris.alive (t))
+          for (int e = 0; e < 3 && tris.alive (t); ++e)
+            flipped = relax (tris[t][e], tris[t][(e + 1) % 3]) || flipped;
+      if (!flipped)
+        return;
+    }
+  };
+
+  const std::size_t first_new = vertex.size ();
+  const float sqrt2 = std::sqrt (2.0f);
+  for (int round = 0; round < 30; ++round)
+  {
+    bool split = false;
+    const std::vector<std::size_t> current = patch;
+    for (const auto t : current)
+    {
+      if (!tris.alive (t))
+        continue;
+      const Triangle tri = tris[t];
+      const Eigen::Vector3f centre = (vertex[tri[0]] + vertex[tri[1]] + vertex[tri[2]]) / 3.0f;
+      const float centre_scale = (scale[tri[0]] + scale[tri[1]] + scale[tri[2]]) / 3.0f;
+      bool large = true;
+      for (const int v : tri)
+      {
+        const float d = sqrt2 * (centre - vertex[v]).norm ();
+        large = large && d > centre_scale && d > scale[v];
+      }
+      if (!large)
+        continue;
+      const int nv = static_cast<int> (vertex.size ());
+      vertex.push_back (centre);
+      vertex_normal.push_back (areaNormal (tri, vertex).normalized ());
+      tris.addVertex ();
+      scale[nv] = centre_scale;
+      tris.kill (t);
+      for (int e = 0; e < 3; ++e)
+        addToPatch ({tri[e], tri[(e + 1) % 3], nv});
+      for (int e = 0; e < 3; ++e)
+        relax (tri[e], tri[(e + 1) % 3]);
+      split = true;
+    }
+    if (!split)
+      break;
+    relaxAll ();
+  }
+  if (vertex.size () == first_new)
+    return;
+
+  // Umbrella fairing of the new vertices (Jacobi: the result does not depend on their order).
+  std::vector<std::vector<int>> ring (vertex.size () - first_new);
+  for (const auto t : patch)
+    if (tris.alive (t))
+      for (int e = 0; e < 3; ++e)
+      {
+        const int v = tris[t][e], w = tris[t][(e + 1) % 3];
+        if (v >= static_cast<int> (first_new))
+          ring[v - first_new].push_back (w);
+        if (w >= static_cast<int> (first_new))
+          ring[w - first_new].push_back (v);
+      }
+  std::vector<Eigen::Vector3f> next (ring.size ());
+  for (int it = 0; it < 50; ++it)
+  {
+    for (std::size_t i = 0; i < ring.size (); ++i)
+    {
+      Eigen::Vector3f sum = Eigen::Vector3f::Zero ();
+      for (const int w : ring[i])
+        sum += vertex[w];
+      next[i] = ring[i].empty () ? vertex[first_new + i] : Eigen::Vector3f (sum / static_cast<float> (ring[i].size ()));
+    }
+    for (std::size_t i = 0; i < ring.size (); ++i)
+      vertex[first_new + i] = next[i];
+  }
+  for (const auto t : patch)
+    if (tris.alive (t))
+      for (const int v : tris[t])
+        if (v >= static_cast<int> (first_new))
+          vertex_normal[v] = areaNormal (tris[t], vertex).normalized ();
 }
 
 }  // namespace
@@ -389,7 +558,7 @@ CoverMesh meshSphereCover (const std::vector<Eigen::Vector3f> &points, const std
       }
       // A vertex keeps one fan: of the groups of its triangles connected through edges at the vertex, the
       // largest (ties: the fairest).
-      for (int v = 0; v < m; ++v)
+      for (int v = 0; v < static_cast<int> (vertex.size ()); ++v)
       {
         const std::vector<std::size_t> around = tris.atVertex (v);
         if (around.size () < 2)
@@ -515,6 +684,8 @@ CoverMesh meshSphereCover (const std::vector<Eigen::Vector3f> &points, const std
       const Eigen::Vector3f axis_u = plane_n.unitOrthogonal (), axis_v = plane_n.cross (axis_u);
       auto flat = [&] (int v) { return Eigen::Vector2f (axis_u.dot (vertex[v]), axis_v.dot (vertex[v])); };
       auto cross2 = [] (const Eigen::Vector2f &a, const Eigen::Vector2f &b) { return a.x () * b.y () - a.y () * b.x (); };
+      const std::vector<int> whole_loop = loop;
+      std::vector<std::size_t> patch;
       while (loop.size () > 3)
       {
         std::size_t best = loop.size (), fallback = loop.size ();
@@ -553,13 +724,14 @@ CoverMesh meshSphereCover (const std::vector<Eigen::Vector3f> &points, const std
         if (best == loop.size ())
           break;
         const int prev = loop[(best + loop.size () - 1) % loop.size ()], next = loop[(best + 1) % loop.size ()];
-        tris.add ({prev, loop[best], next});
+        patch.push_back (tris.add ({prev, loop[best], next}));
         loop.erase (loop.begin () + static_cast<std::ptrdiff_t> (best));
       }
       if (loop.size () == 3)
       {
-        tris.add ({loop[0], loop[1], loop[2]});
+        patch.push_back (tris.add ({loop[0], loop[1], loop[2]}));
         ++mesh.holes_filled;
+        refineFill (tris, vertex, vertex_normal, patch, whole_loop);
       }
     }
   };
@@ -726,7 +898,7 @@ CoverMesh meshSphereCover (const std::vector<Eigen::Vector3f> &points, const std
   mesh.holes_left = mesh.holes_over_limit + mesh.open_borders + mesh.holes_unfilled;
 
   // Keep the used vertices only; vertex normals from the oriented triangles.
-  std::vector<int> new_index (m, -1);
+  std::vector<int> new_index (vertex.size (), -1);
   for (std::size_t t = 0; t < tris.size (); ++t)
   {
     if (!tris.alive (t))

@@ -16,6 +16,7 @@
 
 #include <algorithm>
 #include <limits>
+#include <map>
 
 using namespace bayesmesh;
 using bayesmesh::test::Shape;
@@ -248,4 +249,47 @@ TEST (SphereCoverMesher, SmallOpenFragmentsGoSmallClosedPiecesStay)
   const MeshReport r = mesh (shrunk (spheres)).report;
   EXPECT_EQ (r.components, 2u);
   EXPECT_EQ (r.boundary_edges, 0u);
+}
+
+TEST (SphereCoverMesher, LargeHoleFilledAtTheSurroundingDensity)
+{
+  // A sphere scanned without its cap (z > 0.8: a hole of some 50 edges). The fill must be triangles as large as
+  // those around it, not a fan of slivers across the hole, and the mesh closed and valid.
+  const auto s = sample (Shape::Sphere, 100000);
+  auto capless = std::make_shared<Cloud> ();
+  for (const auto &p : *s.cloud)
+    if (p.z <= 0.8f)
+      capless->push_back (p);
+  const Mesh m = mesh (shrunk (capless));
+  const MeshReport &r = m.report;
+  EXPECT_EQ (r.non_manifold_edges, 0u);
+  EXPECT_EQ (r.boundary_edges, 0u);
+  EXPECT_EQ (r.euler, 2);
+  EXPECT_EQ (r.intersecting_pairs, 0u);
+  // Edge lengths of the scanned part and of the fill's inside: the fill's triangles have their centroids inside
+  // the cap's circle (x^2 + y^2 < 0.36 at z = 0.8), those of the scanned sphere outside it; the hole's own rim
+  // (edges with a triangle on either side) is the scan's.
+  std::map<std::pair<int, int>, int> fill_sides;  // per edge: how many of its triangles are the fill's
+  std::map<std::pair<int, int>, float> length;
+  for (const auto &t : m.triangles)
+  {
+    const Eigen::Vector3f c = (m.vertices[t[0]] + m.vertices[t[1]] + m.vertices[t[2]]) / 3.0f;
+    const bool fill = c.z () > 0.5f && c.x () * c.x () + c.y () * c.y () < 0.35f;
+    for (int e = 0; e < 3; ++e)
+    {
+      const auto key = std::minmax (t[e], t[(e + 1) % 3]);
+      fill_sides[key] += fill ? 1 : 0;
+      length[key] = (m.vertices[t[e]] - m.vertices[t[(e + 1) % 3]]).norm ();
+    }
+  }
+  std::vector<float> below, above;
+  for (const auto &[key, sides] : fill_sides)
+    (sides == 2 ? above : below).push_back (length[key]);
+  ASSERT_FALSE (above.empty ());
+  std::sort (below.begin (), below.end ());
+  std::sort (above.begin (), above.end ());
+  const float typical = below[below.size () / 2];
+  std::printf ("scanned part: median edge %.4f; fill: %zu inner edges, median %.4f, longest %.4f\n", typical, above.size (), above[above.size () / 2], above.back ());
+  EXPECT_LT (above.back (), 2.5f * typical);
+  EXPECT_LT (above[above.size () / 2], 1.5f * typical);
 }

@@ -68,7 +68,8 @@ struct CoverMesh
   * than two triangles and vertices whose triangles are not one fan keep the triangles that pass the normal test
   * D = |n . N| >= 0.8 of (16)-(17) and are fairest by (18); triangles are oriented consistently (folds removed),
   * holes up to max_hole_edges are filled by ear clipping (the border of an open surface is told from a hole by
-  * the way its loop turns), creases are sharpened (mesh_sharpening.h), triangles that cut each other are removed
+  * the way its loop turns) and large fills subdivided to the density around them, their new vertices faired
+  * (after Liepa 2003), creases are sharpened (mesh_sharpening.h), triangles that cut each other are removed
   * and their holes refilled (up to six rounds), slivers, open fragments
   * below min_open_fragment of the largest component's area and unused vertices are dropped, and closed
   * components face outward. */
