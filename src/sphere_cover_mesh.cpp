@@ -27,6 +27,8 @@ constexpr double kMinClosedFragment = 1e-3;
 // A loop this short on a closed surface is a hole whatever its turn, which bent over a crease is unreliable.
 constexpr std::size_t kAlwaysHoleEdges = 8;
 constexpr float kPi = 3.14159265f;
+// Faces apart by more than 45 degrees meet at a crease.
+constexpr float kCreaseCos = 0.7071f;
 
 std::uint64_t edgeKey (int a, int b)
 {
@@ -268,6 +270,17 @@ void refineFill (TriangleSet &tris, std::vector<Eigen::Vector3f> &vertex, std::v
       return;  // a loop vertex with no triangle outside the fill: no density to match
     scale[v] = sum / static_cast<float> (count);
   }
+  // A fill across a crease is left as it is: new vertices there would be faired onto the chord between the two
+  // faces, off the surface (measured: a box hole next to an edge got a vertex 1.3 % of the diagonal inside the
+  // box). Along the loop, the faces outside the fill turn gradually on a smooth part and jump at a crease.
+  std::vector<Eigen::Vector3f> outside (loop.size (), Eigen::Vector3f::Zero ());
+  for (std::size_t i = 0; i < loop.size (); ++i)
+    for (const auto t : tris.onEdge (loop[i], loop[(i + 1) % loop.size ()]))
+      if (!inPatch (t))
+        outside[i] = areaNormal (tris[t], vertex).normalized ();
+  for (std::size_t i = 0; i < loop.size (); ++i)
+    if (outside[i].dot (outside[(i + 1) % loop.size ()]) < kCreaseCos)
+      return;
   auto addToPatch = [&] (const Triangle &tri) {
     const std::size_t t = tris.add (tri);
     in_patch.resize (tris.size (), 0);
