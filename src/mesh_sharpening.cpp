@@ -110,12 +110,20 @@ void fitCreaseVertices (std::vector<Vector> &v, const std::vector<Triangle> &t,
       if (!moving[i] || faces_of[i].empty ())
         continue;
       Vector step = Vector::Zero ();
+      int pulling = 0;
       for (const int f : faces_of[i])
       {
+        // A face far from its filtered normal straddles the crease (one corner on either side); its filtered
+        // plane belongs to faces farther on and pulls its corners off the surface (measured: a cylinder's rim
+        // vertex 1 % of the diagonal outside, along the plane of a side face 20 degrees round).
+        if (std::abs (unitNormal (v, t[f]).dot (n[f])) < o.bridge_cos)
+          continue;
         const Vector centroid = (v[t[f][0]] + v[t[f][1]] + v[t[f][2]]) / 3.0f;
         step += n[f] * n[f].dot (centroid - v[i]);
+        ++pulling;
       }
-      next[i] = v[i] + step / static_cast<float> (faces_of[i].size ());
+      if (pulling > 0)
+        next[i] = v[i] + step / static_cast<float> (pulling);
     }
     v.swap (next);
   }

@@ -15,6 +15,7 @@ struct CreaseSharpeningOptions
   int normal_iterations = 20;     // of that filter
   float crease_cos = 0.7f;        // a vertex is on a crease when two of its faces' filtered normals differ more
   int vertex_iterations = 20;     // first fit of the crease vertices to the filtered normals
+  float bridge_cos = 0.5f;        // faces further than this from their filtered normal do not pull their corners
   int flip_rounds = 3;            // then: flip edges across creases, refilter, refit (10 iterations)
   float flip_cos = 0.94f;         // only edges whose two faces differ by more than this (20 degrees) are flipped
 };
@@ -27,7 +28,8 @@ struct CreaseSharpeningOptions
   * - face normals are filtered: each face averages the normals of the faces around its vertices that point
   *   within the threshold of its own, repeatedly, so the two sides of a crease settle on their two planes;
   * - vertices near a crease (two of their faces' filtered normals apart by more than crease_cos, and their ring)
-  *   move to the least-squares fit of their faces' filtered planes; elsewhere the vertices stay the cover's
+  *   move to the least-squares fit of their faces' filtered planes (but for faces that straddle the crease,
+  *   more than acos(bridge_cos) from their filtered normal); elsewhere the vertices stay the cover's
   *   quadric minimisers (moving them would shrink curved parts);
   * - an edge between two faces that differ by more than flip_cos is flipped when the other diagonal's faces
   *   agree better with the faces around the quad, so that the crease runs along edges, not across triangles.
