@@ -105,6 +105,30 @@ float medianOf (std::size_t size, Value &&value)
   return v;
 }
 
+// Visits every row of \a graph on \a threads threads, group by group (a cursor decodes a group's rows in order):
+// visit (u, neighbours, count).
+template <typename Visit>
+void forEachRow (const NeighbourGraph &graph, int threads, Visit &&visit)
+{
+  const std::size_t m = graph.size ();
+  const long long groups = static_cast<long long> ((m + NeighbourGraph::kGroup - 1) / NeighbourGraph::kGroup);
+#pragma omp parallel num_threads(threads)
+  {
+    std::vector<std::uint32_t> nb (std::max (1, graph.maxDegree ()));
+#pragma omp for schedule(static)
+    for (long long g = 0; g < groups; ++g)
+    {
+      const std::size_t begin = static_cast<std::size_t> (g) * NeighbourGraph::kGroup;
+      NeighbourGraph::Cursor cursor (graph, begin);
+      for (std::size_t u = begin, end = std::min (m, begin + NeighbourGraph::kGroup); u < end; ++u)
+      {
+        const int count = cursor.next (nb.data ());
+        visit (u, nb.data (), count);
+      }
+    }
+  }
+}
+
 }  // namespace
 
 void shrinkPoints (ShrinkState &state, const std::vector<float> &densities, double sigma, const ShrinkOptions &o)
@@ -153,27 +177,14 @@ void shrinkPoints (ShrinkState &state, const std::vector<float> &densities, doub
   float typical_penalty = 1.0f;
   const double stop = o.stop_fraction * sigma;
   const int threads = threadCount (o.threads);
-  const long long groups = static_cast<long long> ((m + NeighbourGraph::kGroup - 1) / NeighbourGraph::kGroup);
 
   auto refreshFrames = [&] {
-#pragma omp parallel num_threads(threads)
-    {
-      std::vector<std::uint32_t> nb (max_degree);
-#pragma omp for schedule(static)
-      for (long long g = 0; g < groups; ++g)
-      {
-        const std::size_t begin = static_cast<std::size_t> (g) * NeighbourGraph::kGroup;
-        NeighbourGraph::Cursor cursor (graph, begin);
-        for (std::size_t u = begin, end = std::min (m, begin + NeighbourGraph::kGroup); u < end; ++u)
-        {
-          const int count = cursor.next (nb.data ());
-          const LocalFrame f = count >= 2 ? pca (x, u, nb.data (), count) : LocalFrame{Eigen::Vector3f::Zero (), 0.f, 0.f};
-          frame[u] = {f.normal, f.penalty};  // with Ds the weight (5): recomputed as the points settle
-          if (!curvature.empty ())
-            curvature[u] = f.curvature;
-        }
-      }
-    }
+    forEachRow (graph, threads, [&] (std::size_t u, const std::uint32_t *nb, int count) {
+      const LocalFrame f = count >= 2 ? pca (x, u, nb, count) : LocalFrame{Eigen::Vector3f::Zero (), 0.f, 0.f};
+      frame[u] = {f.normal, f.penalty};  // with Ds the weight (5): recomputed as the points settle
+      if (!curvature.empty ())
+        curvature[u] = f.curvature;
+    });
   };
 
   // Fewer than three distinct points, or no window width (all points equal), leave nothing to move towards.
@@ -192,79 +203,70 @@ void shrinkPoints (ShrinkState &state, const std::vector<float> &densities, doub
     }
     start = Clock::now ();
     const float step_scale = it < o.full_steps ? 1.0f : std::ldexp (1.0f, 2 * (o.full_steps - it));
-    double max_move = 0.0;
-#pragma omp parallel num_threads(threads) reduction(max : max_move)
-    {
-      std::vector<std::uint32_t> nb (max_degree);
-#pragma omp for schedule(static)
-      for (long long g = 0; g < groups; ++g)
+    forEachRow (graph, threads, [&] (std::size_t u, const std::uint32_t *nb, int degree) {
+      next[u] = x[u];
+      if (degree < 2)
+        return;
+
+      // (7) prior phi_x = sum_i (w_i n_i . (x - p_i))^2 over the neighbours' planes, each weighted also by how
+      // well x already fits it (robust weight g_i, scale sigma), so that a point beside an edge is held by its
+      // own face's planes. As a quadric in y = x - x_u: A = sum c_i n_i n_i^T, b = sum c_i n_i (n_i . d_i),
+      // d_i = p_i - x_u, c_i = w_i^2 g_i.
+      Eigen::Matrix3f a_prior = Eigen::Matrix3f::Zero ();
+      Eigen::Vector3f b_prior = Eigen::Vector3f::Zero (), centroid = Eigen::Vector3f::Zero ();
+      float c_sum = 0.0f, w_sum = 0.0f;
+      for (int j = -1; j < degree; ++j)
       {
-        const std::size_t begin = static_cast<std::size_t> (g) * NeighbourGraph::kGroup;
-        NeighbourGraph::Cursor cursor (graph, begin);
-        for (std::size_t u = begin, end = std::min (m, begin + NeighbourGraph::kGroup); u < end; ++u)
-        {
-          const int degree = cursor.next (nb.data ());
-          next[u] = x[u];
-          if (degree < 2)
-            continue;
-
-          // (7) prior phi_x = sum_i (w_i n_i . (x - p_i))^2 over the neighbours' planes, each weighted also by how
-          // well x already fits it (robust weight g_i, scale sigma), so that a point beside an edge is held by its
-          // own face's planes. As a quadric in y = x - x_u: A = sum c_i n_i n_i^T, b = sum c_i n_i (n_i . d_i),
-          // d_i = p_i - x_u, c_i = w_i^2 g_i.
-          Eigen::Matrix3f a_prior = Eigen::Matrix3f::Zero ();
-          Eigen::Vector3f b_prior = Eigen::Vector3f::Zero (), centroid = Eigen::Vector3f::Zero ();
-          float c_sum = 0.0f, w_sum = 0.0f;
-          for (int j = -1; j < degree; ++j)
-          {
-            const std::size_t i = j < 0 ? u : nb[j];
-            const Eigen::Vector3f &ni = frame[i].normal;
-            const Eigen::Vector3f d = x[i] - x[u];
-            const float wi = ds[i] * frame[i].penalty;
-            centroid += wi * d;
-            w_sum += wi;
-            const float r = ni.dot (d);
-            // Robust weight: exp(-t) approximated by (1 - t/4)^4, t = r^2 / 2h^2; the same accuracy measured,
-            // a third less time for the updates, and no tail beyond 2.8 h.
-            const float t = r * r * inv_two_h2;
-            const float g = t < 4.0f ? (1.0f - 0.25f * t) * (1.0f - 0.25f * t) * (1.0f - 0.25f * t) * (1.0f - 0.25f * t) : 0.0f;
-            const float c = wi * wi * g;
-            a_prior.noalias () += c * ni * ni.transpose ();
-            b_prior += (c * r) * ni;
-            c_sum += c;
-          }
-          if (!(c_sum > 0.0f) || !(w_sum > 0.0f))
-            continue;
-          centroid /= w_sum;
-          const Eigen::Vector3f &nu = frame[u].normal;
-
-          // (10) manifold term phi(x) = eps n(x) . (x - c), c the weighted centroid, n(x) the point's PCA normal.
-          // Update (15), derived. (12) is ascended by descending phi(x)^2 and phi_x; both are quadratic in x, and
-          // the factors 2 eps^2 and 1 / sum w_i^2 of (13)-(15) are their gradient scales. Printed as is, the step is
-          // the prior's whole projection plus 2 eps^2 of the manifold's: 1.5 projections, which overshoots and never
-          // settles. Here the two are shares of one step, alpha = 2 eps^2 and 1 - alpha, and the step goes to the
-          // minimiser of
-          //   E(x) = alpha (n . (x - c))^2 + (1 - alpha) phi_x / sum_i c_i,
-          // so neither term's residual can grow: the point moves toward the weighted tangent planes, never away
-          // (a test checks it). On a sphere the neighbours' tangent planes lie outside the surface and the centroid
-          // inside by the same amount; equal shares (eps = 0.5) cancel them, which is why a larger eps shrinks.
-          // The point's own PCA normal and centroid are blends across an edge: where its Cur falls below the
-          // cloud's typical (median) Cur the manifold term steps back (as the cube of the ratio: measured on a box,
-          // linear kept the edges no better than MLS) and the neighbours' planes of the prior hold the point.
-          const float alpha_u = alpha * std::pow (std::min (1.0f, frame[u].penalty / typical_penalty), 3.0f);
-          const Eigen::Matrix3f a = alpha_u * nu * nu.transpose () + (1.0f - alpha_u) / c_sum * a_prior;
-          const Eigen::Vector3f b = alpha_u * nu.dot (centroid) * nu + (1.0f - alpha_u) / c_sum * b_prior;
-          Eigen::Vector3f target = x[u] + minimiseNearZero (a, b);
-
-          // Cooling: from iteration full_steps on, each step is a quarter of the one before. At full length points
-          // beside edges keep sliding into the creases, one ring after another (measured: 1.3 sigma per iteration
-          // after 40 iterations, and the edges' error growing), so the stopping rule would never be met.
-          target = x[u] + (target - x[u]) * step_scale;
-          next[u] = target;
-          max_move = std::max (max_move, static_cast<double> ((target - x[u]).norm ()));
-        }
+        const std::size_t i = j < 0 ? u : nb[j];
+        const Eigen::Vector3f &ni = frame[i].normal;
+        const Eigen::Vector3f d = x[i] - x[u];
+        const float wi = ds[i] * frame[i].penalty;
+        centroid += wi * d;
+        w_sum += wi;
+        const float r = ni.dot (d);
+        // Robust weight: exp(-t) approximated by (1 - t/4)^4, t = r^2 / 2h^2; the same accuracy measured,
+        // a third less time for the updates, and no tail beyond 2.8 h.
+        const float t = r * r * inv_two_h2;
+        const float g = t < 4.0f ? (1.0f - 0.25f * t) * (1.0f - 0.25f * t) * (1.0f - 0.25f * t) * (1.0f - 0.25f * t) : 0.0f;
+        const float c = wi * wi * g;
+        a_prior.noalias () += c * ni * ni.transpose ();
+        b_prior += (c * r) * ni;
+        c_sum += c;
       }
-    }
+      if (!(c_sum > 0.0f) || !(w_sum > 0.0f))
+        return;
+      centroid /= w_sum;
+      const Eigen::Vector3f &nu = frame[u].normal;
+
+      // (10) manifold term phi(x) = eps n(x) . (x - c), c the weighted centroid, n(x) the point's PCA normal.
+      // Update (15), derived. (12) is ascended by descending phi(x)^2 and phi_x; both are quadratic in x, and
+      // the factors 2 eps^2 and 1 / sum w_i^2 of (13)-(15) are their gradient scales. Printed as is, the step is
+      // the prior's whole projection plus 2 eps^2 of the manifold's: 1.5 projections, which overshoots and never
+      // settles. Here the two are shares of one step, alpha = 2 eps^2 and 1 - alpha, and the step goes to the
+      // minimiser of
+      //   E(x) = alpha (n . (x - c))^2 + (1 - alpha) phi_x / sum_i c_i,
+      // so neither term's residual can grow: the point moves toward the weighted tangent planes, never away
+      // (a test checks it). On a sphere the neighbours' tangent planes lie outside the surface and the centroid
+      // inside by the same amount; equal shares (eps = 0.5) cancel them, which is why a larger eps shrinks.
+      // The point's own PCA normal and centroid are blends across an edge: where its Cur falls below the
+      // cloud's typical (median) Cur the manifold term steps back (as the cube of the ratio: measured on a box,
+      // linear kept the edges no better than MLS) and the neighbours' planes of the prior hold the point.
+      const float alpha_u = alpha * std::pow (std::min (1.0f, frame[u].penalty / typical_penalty), 3.0f);
+      const Eigen::Matrix3f a = alpha_u * nu * nu.transpose () + (1.0f - alpha_u) / c_sum * a_prior;
+      const Eigen::Vector3f b = alpha_u * nu.dot (centroid) * nu + (1.0f - alpha_u) / c_sum * b_prior;
+      Eigen::Vector3f target = x[u] + minimiseNearZero (a, b);
+
+      // Cooling: from iteration full_steps on, each step is a quarter of the one before. At full length points
+      // beside edges keep sliding into the creases, one ring after another (measured: 1.3 sigma per iteration
+      // after 40 iterations, and the edges' error growing), so the stopping rule would never be met.
+      target = x[u] + (target - x[u]) * step_scale;
+      next[u] = target;
+    });
+    // The largest move (a max: the same whatever the order).
+    double max_move = 0.0;
+#pragma omp parallel for schedule(static) num_threads(threads) reduction(max : max_move)
+    for (std::ptrdiff_t u = 0; u < static_cast<std::ptrdiff_t> (m); ++u)
+      max_move = std::max (max_move, static_cast<double> ((next[u] - x[u]).norm ()));
     state.updates_seconds += since (start);
     x.swap (next);
     state.iterations = it + 1;

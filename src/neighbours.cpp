@@ -123,6 +123,39 @@ UniquePoints mergeDuplicates (std::vector<Eigen::Vector3f> points)
   return out;
 }
 
+namespace {
+
+using KdTree = flann::KDTreeSingleIndex<flann::L2_Simple<float>>;
+
+// One FLANN batch: the kq nearest of queries begin .. begin + count, then row (u, neighbours, squared distances,
+// found) with the point itself (and FLANN's -1 fillers) left out, at most k, nearest first.
+template <typename Row>
+void searchChunk (KdTree &index, const flann::Matrix<float> &data, std::size_t begin, std::size_t count, int k, int kq,
+                  const flann::SearchParams &params, std::vector<int> &idx, std::vector<float> &dist, Row &&row)
+{
+  flann::Matrix<float> queries (data[begin], count, 3);
+  flann::Matrix<int> idx_m (idx.data (), count, kq);
+  flann::Matrix<float> dist_m (dist.data (), count, kq);
+  index.knnSearch (queries, idx_m, dist_m, kq, params);
+  for (std::size_t q = 0; q < count; ++q)
+  {
+    const std::size_t u = begin + q;
+    int *nb = idx_m[q];
+    float *d2 = dist_m[q];
+    int found = 0;
+    for (int j = 0; j < kq && found < k; ++j)  // compacted in place: found <= j
+      if (nb[j] >= 0 && static_cast<std::size_t> (nb[j]) != u)
+      {
+        nb[found] = nb[j];
+        d2[found] = d2[j];
+        ++found;
+      }
+    row (u, nb, d2, found);
+  }
+}
+
+}  // namespace
+
 void forEachNearestNeighbours (const std::vector<float> &xyz, int k, int threads,
                                const std::function<void (std::size_t, const int *, const float *, int)> &visit)
 {
@@ -135,7 +168,7 @@ void forEachNearestNeighbours (const std::vector<float> &xyz, int k, int threads
   }
   // The index reads the caller's array: no reordered copy (12 bytes a point), the Morton order gives locality.
   flann::Matrix<float> data (const_cast<float *> (xyz.data ()), m, 3);
-  flann::KDTreeSingleIndex<flann::L2_Simple<float>> index (data, flann::KDTreeSingleIndexParams (15, false));
+  KdTree index (data, flann::KDTreeSingleIndexParams (15, false));
   index.buildIndex ();
 
   // k + 1 because the query point finds itself; chunks bound the result buffers.
@@ -143,31 +176,10 @@ void forEachNearestNeighbours (const std::vector<float> &xyz, int k, int threads
   flann::SearchParams params (flann::FLANN_CHECKS_UNLIMITED);
   params.cores = threadCount (threads);  // FLANN takes 0 literally
   const std::size_t chunk = 1 << 13;  // result buffers of 8192 x (k + 1): a few MB whatever the cloud
-  std::vector<int> idx (chunk * kq), kept_idx (kq);
-  std::vector<float> dist (chunk * kq), kept_dist (kq);
+  std::vector<int> idx (chunk * kq);
+  std::vector<float> dist (chunk * kq);
   for (std::size_t begin = 0; begin < m; begin += chunk)
-  {
-    const std::size_t count = std::min (chunk, m - begin);
-    flann::Matrix<float> queries (data[begin], count, 3);
-    flann::Matrix<int> idx_m (idx.data (), count, kq);
-    flann::Matrix<float> dist_m (dist.data (), count, kq);
-    index.knnSearch (queries, idx_m, dist_m, kq, params);
-    for (std::size_t q = 0; q < count; ++q)
-    {
-      const std::size_t u = begin + q;
-      int found = 0;
-      for (int j = 0; j < kq && found < k; ++j)
-      {
-        const int nb = idx_m[q][j];
-        if (nb < 0 || static_cast<std::size_t> (nb) == u)
-          continue;
-        kept_idx[found] = nb;
-        kept_dist[found] = dist_m[q][j];
-        ++found;
-      }
-      visit (u, kept_idx.data (), kept_dist.data (), found);
-    }
-  }
+    searchChunk (index, data, begin, std::min (chunk, m - begin), k, kq, params, idx, dist, visit);
 }
 
 MappedBytes::MappedBytes (std::size_t size)
@@ -374,7 +386,7 @@ void forEachNearestNeighbourBlock (const float *xyz, std::size_t m, int k, int t
   // FLANN's searches are independent of each other: every thread queries its own blocks (so that none waits for
   // the caller's use of the rows). No copy of the points in tree order (reorder): 5 % faster, 12 bytes a point.
   flann::Matrix<float> data (const_cast<float *> (xyz), m, 3);
-  flann::KDTreeSingleIndex<flann::L2_Simple<float>> index (data, flann::KDTreeSingleIndexParams (15, false));
+  KdTree index (data, flann::KDTreeSingleIndexParams (15, false));
   index.buildIndex ();
   const int kq = static_cast<int> (std::min<std::size_t> (static_cast<std::size_t> (k) + 1, m));
 #pragma omp parallel num_threads(threadCount (threads))
@@ -391,27 +403,11 @@ void forEachNearestNeighbourBlock (const float *xyz, std::size_t m, int k, int t
       const std::size_t block_begin = static_cast<std::size_t> (b) * block;
       const std::size_t block_end = std::min (m, block_begin + block);
       for (std::size_t begin = block_begin; begin < block_end; begin += chunk)
-      {
-        const std::size_t count = std::min (chunk, block_end - begin);
-        flann::Matrix<float> queries (data[begin], count, 3);
-        flann::Matrix<int> idx_m (idx.data (), count, kq);
-        flann::Matrix<float> dist_m (dist.data (), count, kq);
-        index.knnSearch (queries, idx_m, dist_m, kq, params);
-        for (std::size_t q = 0; q < count; ++q)
-        {
-          const std::size_t u = begin + q;
-          std::uint32_t *row = &rows[(u - block_begin) * k];
-          int found = 0;
-          for (int j = 0; j < kq && found < k; ++j)
-          {
-            const int nb = idx_m[q][j];
-            if (nb < 0 || static_cast<std::size_t> (nb) == u)
-              continue;
-            row[found++] = static_cast<std::uint32_t> (nb);
-          }
-          counts[u - block_begin] = found;
-        }
-      }
+        searchChunk (index, data, begin, std::min (chunk, block_end - begin), k, kq, params, idx, dist,
+                     [&] (std::size_t u, const int *nb, const float *, int found) {
+                       std::copy (nb, nb + found, &rows[(u - block_begin) * k]);
+                       counts[u - block_begin] = found;
+                     });
       visit (block_begin, block_end, rows.data (), counts.data ());
     }
   }
