@@ -293,3 +293,26 @@ TEST (SphereCoverMesher, LargeHoleFilledAtTheSurroundingDensity)
   EXPECT_LT (above.back (), 2.5f * typical);
   EXPECT_LT (above[above.size () / 2], 1.5f * typical);
 }
+
+TEST (SphereCoverMesher, HoleAcrossAnEdgeIsFilledOnTheSurface)
+{
+  // A box scanned without a ball around the middle of an edge: the hole's loop runs over two faces. Its fill
+  // is not subdivided (faired new vertices would lie on the chord across the edge, inside the box), so every
+  // vertex stays on the true surface and the mesh closed. Measured: worst vertex 0.39 % of the diagonal; 3.7 %
+  // with the fill subdivided and faired.
+  const auto s = sample (Shape::Box, 100000);
+  const Eigen::Vector3f centre (0.0f, 0.4f, 0.3f);  // the edge x in [-0.5, 0.5] at y = 0.4, z = 0.3
+  auto holed = std::make_shared<Cloud> ();
+  for (const auto &p : *s.cloud)
+    if ((p.getVector3fMap () - centre).norm () > 0.15f)
+      holed->push_back (p);
+  const Mesh m = mesh (shrunk (holed));
+  EXPECT_EQ (m.report.non_manifold_edges, 0u);
+  EXPECT_EQ (m.report.boundary_edges, 0u);
+  EXPECT_EQ (m.report.intersecting_pairs, 0u);
+  double worst = 0.0;
+  for (const auto &v : m.vertices)
+    worst = std::max (worst, test::distanceToSurface (Shape::Box, v.cast<double> ()));
+  std::printf ("worst vertex %.3f %% of the diagonal\n", 100.0 * worst / test::diagonal (Shape::Box));
+  EXPECT_LT (worst, 0.01 * test::diagonal (Shape::Box));
+}
