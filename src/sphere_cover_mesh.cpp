@@ -396,35 +396,18 @@ void refineFill (TriangleSet &tris, std::vector<Eigen::Vector3f> &vertex, std::v
           vertex_normal[v] = areaNormal (tris[t], vertex).normalized ();
 }
 
-}  // namespace
-
-CoverMesh meshSphereCover (const std::vector<Eigen::Vector3f> &points, const std::vector<CoverSphere> &spheres,
-                           const CoverMeshOptions &o)
+// Each point's sphere: the one whose centre (3 floats each in \a centres) is nearest, within \a r_max; -1 for none.
+std::vector<int> nearestCentres (const std::vector<Eigen::Vector3f> &points, std::vector<float> centres, float r_max)
 {
-  CoverMesh mesh;
-  const int m = static_cast<int> (spheres.size ());
-  if (m < 3 || points.empty ())
-    return mesh;
-  std::vector<Eigen::Vector3f> vertex (m), vertex_normal (m);
-  std::vector<float> centres;
-  float r_max = 0.0f;
-  for (int s = 0; s < m; ++s)
-  {
-    vertex[s] = spheres[s].vertex;
-    vertex_normal[s] = spheres[s].normal;
-    const Eigen::Vector3f &c = points[spheres[s].centre];
-    centres.insert (centres.end (), {c.x (), c.y (), c.z ()});
-    r_max = std::max (r_max, spheres[s].radius);
-  }
-
+  const std::size_t m = centres.size () / 3;
+  std::vector<int> label (points.size (), -1);
   // Each point belongs to the sphere whose centre is nearest: the Voronoi diagram of the centres, restricted to
   // the sampled surface. (A power diagram, |p - c|^2 - r^2, let the large spheres of flat faces swallow the
   // cells of the small ones along the edges: measured on a noisy box, 111 boundary edges left against 324.)
-  std::vector<int> label (points.size (), -1);
   {
     // One batched nearest-centre query per point (a radius query of the largest sphere's radius per point took
     // most of the mesher's time on large flat parts, where many centres fall within it).
-    flann::Matrix<float> data (centres.data (), static_cast<std::size_t> (m), 3);
+    flann::Matrix<float> data (centres.data (), m, 3);
     flann::KDTreeSingleIndex<flann::L2_Simple<float>> index (data, flann::KDTreeSingleIndexParams (15, false));
     index.buildIndex ();
     flann::SearchParams params (flann::FLANN_CHECKS_UNLIMITED);
@@ -441,8 +424,14 @@ CoverMesh meshSphereCover (const std::vector<Eigen::Vector3f> &points, const std
       if (!(d2[i] <= r_max * r_max))
         label[i] = -1;
   }
+  return label;
+}
 
-
+// The spheres' neighbour graph (sorted lists), with one diagonal of every four-cell quad dropped.
+std::vector<std::vector<int>> sphereNeighbours (const std::vector<Eigen::Vector3f> &points, const std::vector<int> &label,
+                                                const std::vector<Eigen::Vector3f> &vertex)
+{
+  const int m = static_cast<int> (vertex.size ());
   // Spheres are neighbours when neighbouring points belong to them; the triangles are the graph's 3-cycles.
   std::vector<std::vector<int>> adjacent (m);
   {
@@ -513,7 +502,13 @@ CoverMesh meshSphereCover (const std::vector<Eigen::Vector3f> &points, const std
           break;
       }
   }
+  return adjacent;
+}
 
+// The triangles: the 3-cycles of the graph.
+std::vector<Triangle> threeCycles (const std::vector<std::vector<int>> &adjacent)
+{
+  const int m = static_cast<int> (adjacent.size ());
   std::vector<Triangle> candidates;
   for (int a = 0; a < m; ++a)
     for (const int b : adjacent[a])
@@ -521,147 +516,184 @@ CoverMesh meshSphereCover (const std::vector<Eigen::Vector3f> &points, const std
         for (const int c : adjacent[b])
           if (c > b && std::binary_search (adjacent[a].begin (), adjacent[a].end (), c))
             candidates.push_back ({a, b, c});
-  TriangleSet tris (std::move (candidates), m);
-  // Vertices on one crease line can form 3-cycles of no area: never a face.
-  float diagonal2 = 0.0f;
+  return candidates;
+}
+
+// The steps of meshSphereCover after the graph, on its candidate triangles: cleanup to a manifold (16)-(18),
+// orientation, folds, holes, creases, self-intersections, outward facing, fragments, and the output.
+class CoverRepair
+{
+public:
+  CoverRepair (std::vector<Eigen::Vector3f> vertices, std::vector<Eigen::Vector3f> normals, std::vector<Triangle> candidates,
+               const CoverMeshOptions &options, CoverMesh &result)
+    : o (options), mesh (result), vertex (std::move (vertices)), vertex_normal (std::move (normals)),
+      tris (std::move (candidates), vertex.size ())
   {
-    Eigen::Vector3f lo = vertex[0], hi = vertex[0];
-    for (const auto &p : vertex)
+    // Vertices on one crease line can form 3-cycles of no area: never a face.
     {
-      lo = lo.cwiseMin (p);
-      hi = hi.cwiseMax (p);
-    }
-    diagonal2 = (hi - lo).squaredNorm ();
-  }
-  auto degenerate = [&] (const Triangle &t) { return areaNormal (t, vertex).norm () <= 1e-10f * diagonal2; };
-  for (std::size_t t = 0; t < tris.size (); ++t)
-    if (degenerate (tris[t]))
-      tris.kill (t);
-
-  // (16)-(17): D of a triangle = the worst |n(i) . N| over its vertices; (18) its fairness.
-  auto normalDeviation = [&] (std::size_t t) {
-    const Eigen::Vector3f n = areaNormal (tris[t], vertex).normalized ();
-    float d = 1.0f;
-    for (const int v : tris[t])
-      d = std::min (d, std::abs (n.dot (vertex_normal[v])));
-    return d;
-  };
-  auto worse = [&] (std::size_t s, std::size_t t) {  // rejected rings first, then the less fair
-    const bool rs = normalDeviation (s) < 0.8f, rt = normalDeviation (t) < 0.8f;
-    if (rs != rt)
-      return rs;
-    return fairness (tris[s], vertex) > fairness (tris[t], vertex);
-  };
-
-  auto cleanup = [&] {
-    for (int pass = 0; pass < 3; ++pass)
-    {
-      // Edges with more than two triangles keep the two best.
-      for (const auto &entry : tris.edges ())
+      Eigen::Vector3f lo = vertex[0], hi = vertex[0];
+      for (const auto &p : vertex)
       {
-        std::vector<std::size_t> on;
-        for (const auto t : entry.second)
-          if (tris.alive (t))
-            on.push_back (t);
-        if (on.size () <= 2)
-          continue;
-        std::sort (on.begin (), on.end (), [&] (std::size_t s, std::size_t t) { return worse (t, s); });
-        for (std::size_t j = 2; j < on.size (); ++j)
-          tris.kill (on[j]);
+        lo = lo.cwiseMin (p);
+        hi = hi.cwiseMax (p);
       }
-      // A vertex keeps one fan: of the groups of its triangles connected through edges at the vertex, the
-      // largest (ties: the fairest).
-      for (int v = 0; v < static_cast<int> (vertex.size ()); ++v)
+      diagonal2 = (hi - lo).squaredNorm ();
+    }
+  }
+
+  void run ();
+
+private:
+  bool degenerate (const Triangle &t) const { return areaNormal (t, vertex).norm () <= 1e-10f * diagonal2; }
+  // (16)-(17): D of a triangle = the worst |n(i) . N| over its vertices; (18) its fairness.
+  float normalDeviation (std::size_t t) const;
+  bool worse (std::size_t s, std::size_t t) const;  // rejected rings first, then the less fair
+  void cleanup ();
+  void orient ();
+  void removeFolds ();
+  void fillHoles ();
+  void sharpen ();
+  void removeIntersections ();
+  void faceOutward ();
+  void dropFragments ();
+  void reportOpenLoops ();
+  void output ();
+
+  const CoverMeshOptions &o;
+  CoverMesh &mesh;
+  std::vector<Eigen::Vector3f> vertex, vertex_normal;
+  TriangleSet tris;
+  float diagonal2 = 0.0f;
+  std::vector<int> component;  // per triangle, from orient ()
+  int components = 0;
+};
+
+float CoverRepair::normalDeviation (std::size_t t) const
+{
+  const Eigen::Vector3f n = areaNormal (tris[t], vertex).normalized ();
+  float d = 1.0f;
+  for (const int v : tris[t])
+    d = std::min (d, std::abs (n.dot (vertex_normal[v])));
+  return d;
+}
+
+bool CoverRepair::worse (std::size_t s, std::size_t t) const
+{
+  const bool rs = normalDeviation (s) < 0.8f, rt = normalDeviation (t) < 0.8f;
+  if (rs != rt)
+    return rs;
+  return fairness (tris[s], vertex) > fairness (tris[t], vertex);
+}
+
+void CoverRepair::cleanup ()
+{
+  for (int pass = 0; pass < 3; ++pass)
+  {
+    // Edges with more than two triangles keep the two best.
+    for (const auto &entry : tris.edges ())
+    {
+      std::vector<std::size_t> on;
+      for (const auto t : entry.second)
+        if (tris.alive (t))
+          on.push_back (t);
+      if (on.size () <= 2)
+        continue;
+      std::sort (on.begin (), on.end (), [&] (std::size_t s, std::size_t t) { return worse (t, s); });
+      for (std::size_t j = 2; j < on.size (); ++j)
+        tris.kill (on[j]);
+    }
+    // A vertex keeps one fan: of the groups of its triangles connected through edges at the vertex, the
+    // largest (ties: the fairest).
+    for (int v = 0; v < static_cast<int> (vertex.size ()); ++v)
+    {
+      const std::vector<std::size_t> around = tris.atVertex (v);
+      if (around.size () < 2)
+        continue;
+      std::vector<int> group (around.size (), -1);
+      int groups = 0;
+      for (std::size_t s = 0; s < around.size (); ++s)
       {
-        const std::vector<std::size_t> around = tris.atVertex (v);
-        if (around.size () < 2)
+        if (group[s] >= 0)
           continue;
-        std::vector<int> group (around.size (), -1);
-        int groups = 0;
-        for (std::size_t s = 0; s < around.size (); ++s)
+        std::vector<std::size_t> stack{s};
+        group[s] = groups;
+        while (!stack.empty ())
         {
-          if (group[s] >= 0)
-            continue;
-          std::vector<std::size_t> stack{s};
-          group[s] = groups;
-          while (!stack.empty ())
+          const std::size_t cur = stack.back ();
+          stack.pop_back ();
+          for (std::size_t t = 0; t < around.size (); ++t)
           {
-            const std::size_t cur = stack.back ();
-            stack.pop_back ();
-            for (std::size_t t = 0; t < around.size (); ++t)
+            if (group[t] >= 0)
+              continue;
+            int shared = 0;
+            for (const int a : tris[around[cur]])
+              for (const int b : tris[around[t]])
+                shared += a == b && a != v;
+            if (shared > 0)
             {
-              if (group[t] >= 0)
-                continue;
-              int shared = 0;
-              for (const int a : tris[around[cur]])
-                for (const int b : tris[around[t]])
-                  shared += a == b && a != v;
-              if (shared > 0)
-              {
-                group[t] = groups;
-                stack.push_back (t);
-              }
+              group[t] = groups;
+              stack.push_back (t);
             }
           }
-          ++groups;
         }
-        if (groups < 2)
-          continue;
-        std::vector<int> size (groups, 0);
-        for (const int g : group)
-          ++size[g];
-        const int keep = static_cast<int> (std::max_element (size.begin (), size.end ()) - size.begin ());
-        for (std::size_t s = 0; s < around.size (); ++s)
-          if (group[s] != keep)
-            tris.kill (around[s]);
+        ++groups;
       }
-    }
-  };
-  cleanup ();
-
-  // Consistent orientation: across every edge, the two triangles run it in opposite directions.
-  std::vector<int> component;
-  int components = 0;
-  auto orient = [&] {
-    component.assign (tris.size (), -1);
-    components = 0;
-    for (std::size_t seed = 0; seed < tris.size (); ++seed)
-    {
-      if (!tris.alive (seed) || component[seed] >= 0)
+      if (groups < 2)
         continue;
-      std::queue<std::size_t> queue;
-      queue.push (seed);
-      component[seed] = components;
-      while (!queue.empty ())
+      std::vector<int> size (groups, 0);
+      for (const int g : group)
+        ++size[g];
+      const int keep = static_cast<int> (std::max_element (size.begin (), size.end ()) - size.begin ());
+      for (std::size_t s = 0; s < around.size (); ++s)
+        if (group[s] != keep)
+          tris.kill (around[s]);
+    }
+  }
+}
+
+// Consistent orientation: across every edge, the two triangles run it in opposite directions.
+void CoverRepair::orient ()
+{
+  component.assign (tris.size (), -1);
+  components = 0;
+  for (std::size_t seed = 0; seed < tris.size (); ++seed)
+  {
+    if (!tris.alive (seed) || component[seed] >= 0)
+      continue;
+    std::queue<std::size_t> queue;
+    queue.push (seed);
+    component[seed] = components;
+    while (!queue.empty ())
+    {
+      const std::size_t t = queue.front ();
+      queue.pop ();
+      for (int e = 0; e < 3; ++e)
       {
-        const std::size_t t = queue.front ();
-        queue.pop ();
-        for (int e = 0; e < 3; ++e)
+        const int a = tris[t][e], b = tris[t][(e + 1) % 3];
+        for (const auto u : tris.onEdge (a, b))
         {
-          const int a = tris[t][e], b = tris[t][(e + 1) % 3];
-          for (const auto u : tris.onEdge (a, b))
-          {
-            if (u == t || component[u] >= 0)
-              continue;
-            // u must run b -> a; if it runs a -> b, flip it.
-            Triangle &tu = tris[u];
-            for (int f = 0; f < 3; ++f)
-              if (tu[f] == a && tu[(f + 1) % 3] == b)
-              {
-                std::swap (tu[1], tu[2]);
-                break;
-              }
-            component[u] = components;
-            queue.push (u);
-          }
+          if (u == t || component[u] >= 0)
+            continue;
+          // u must run b -> a; if it runs a -> b, flip it.
+          Triangle &tu = tris[u];
+          for (int f = 0; f < 3; ++f)
+            if (tu[f] == a && tu[(f + 1) % 3] == b)
+            {
+              std::swap (tu[1], tu[2]);
+              break;
+            }
+          component[u] = components;
+          queue.push (u);
         }
       }
-      ++components;
     }
-  };
-  orient ();
+    ++components;
+  }
+}
 
-  // An edge whose two triangles run it the same way after orienting marks a fold: the worse of the two goes.
+// An edge whose two triangles run it the same way after orienting marks a fold: the worse of the two goes.
+void CoverRepair::removeFolds ()
+{
   for (const auto &entry : tris.edges ())
   {
     std::vector<std::size_t> on;
@@ -678,82 +710,82 @@ CoverMesh meshSphereCover (const std::vector<Eigen::Vector3f> &points, const std
     if (forward != 1)
       tris.kill (worse (on[0], on[1]) ? on[0] : on[1]);
   }
-  cleanup ();  // removing folds can leave a vertex with two fans
-  orient ();   // again, now that no edge contradicts itself
+}
 
-  auto fillHoles = [&] {
-    // Holes: boundary loops, filled by ear clipping (fairest ear first); too long ones and open borders stay.
-    for (BoundaryLoop &boundary : boundaryLoops (tris))
+void CoverRepair::fillHoles ()
+{
+  // Holes: boundary loops, filled by ear clipping (fairest ear first); too long ones and open borders stay.
+  for (BoundaryLoop &boundary : boundaryLoops (tris))
+  {
+    std::vector<int> &loop = boundary.vertices;
+    Eigen::Vector3f facing;
+    if (!boundary.simple || static_cast<int> (loop.size ()) > o.max_hole_edges ||
+        !turnsLikeAHole (loop, tris, vertex, facing))
+      continue;
+    // Ear clipping in the loop's plane (normal: the facing of its neighbours): an ear must be convex there and
+    // hold no other loop vertex, or its triangle would cut the others; the fairest (18) such ear goes first.
+    // Where none is left the fairest ear that only keeps the mesh manifold is taken.
+    const Eigen::Vector3f plane_n = facing.normalized ();
+    const Eigen::Vector3f axis_u = plane_n.unitOrthogonal (), axis_v = plane_n.cross (axis_u);
+    auto flat = [&] (int v) { return Eigen::Vector2f (axis_u.dot (vertex[v]), axis_v.dot (vertex[v])); };
+    auto cross2 = [] (const Eigen::Vector2f &a, const Eigen::Vector2f &b) { return a.x () * b.y () - a.y () * b.x (); };
+    const std::vector<int> whole_loop = loop;
+    std::vector<std::size_t> patch;
+    while (loop.size () > 3)
     {
-      std::vector<int> &loop = boundary.vertices;
-      Eigen::Vector3f facing;
-      if (!boundary.simple || static_cast<int> (loop.size ()) > o.max_hole_edges ||
-          !turnsLikeAHole (loop, tris, vertex, facing))
-        continue;
-      // Ear clipping in the loop's plane (normal: the facing of its neighbours): an ear must be convex there and
-      // hold no other loop vertex, or its triangle would cut the others; the fairest (18) such ear goes first.
-      // Where none is left the fairest ear that only keeps the mesh manifold is taken.
-      const Eigen::Vector3f plane_n = facing.normalized ();
-      const Eigen::Vector3f axis_u = plane_n.unitOrthogonal (), axis_v = plane_n.cross (axis_u);
-      auto flat = [&] (int v) { return Eigen::Vector2f (axis_u.dot (vertex[v]), axis_v.dot (vertex[v])); };
-      auto cross2 = [] (const Eigen::Vector2f &a, const Eigen::Vector2f &b) { return a.x () * b.y () - a.y () * b.x (); };
-      const std::vector<int> whole_loop = loop;
-      std::vector<std::size_t> patch;
-      while (loop.size () > 3)
+      std::size_t best = loop.size (), fallback = loop.size ();
+      float best_fair = std::numeric_limits<float>::infinity (), fallback_fair = best_fair;
+      for (std::size_t i = 0; i < loop.size (); ++i)
       {
-        std::size_t best = loop.size (), fallback = loop.size ();
-        float best_fair = std::numeric_limits<float>::infinity (), fallback_fair = best_fair;
-        for (std::size_t i = 0; i < loop.size (); ++i)
+        const int prev = loop[(i + loop.size () - 1) % loop.size ()], next = loop[(i + 1) % loop.size ()];
+        if (!tris.onEdge (prev, next).empty () || degenerate ({prev, loop[i], next}))
+          continue;  // an existing diagonal would become non-manifold; a flat ear is no face
+        const float f = fairness ({prev, loop[i], next}, vertex);
+        if (f < fallback_fair)
         {
-          const int prev = loop[(i + loop.size () - 1) % loop.size ()], next = loop[(i + 1) % loop.size ()];
-          if (!tris.onEdge (prev, next).empty () || degenerate ({prev, loop[i], next}))
-            continue;  // an existing diagonal would become non-manifold; a flat ear is no face
-          const float f = fairness ({prev, loop[i], next}, vertex);
-          if (f < fallback_fair)
-          {
-            fallback_fair = f;
-            fallback = i;
-          }
-          const Eigen::Vector2f a = flat (prev), b = flat (loop[i]), c = flat (next);
-          if (cross2 (b - a, c - b) <= 0.0f)
-            continue;  // reflex in the plane
-          bool empty = true;
-          for (std::size_t j = 0; j < loop.size () && empty; ++j)
-          {
-            const int w = loop[j];
-            if (w == prev || w == loop[i] || w == next)
-              continue;
-            const Eigen::Vector2f p = flat (w);
-            empty = !(cross2 (b - a, p - a) > 0.0f && cross2 (c - b, p - b) > 0.0f && cross2 (a - c, p - c) > 0.0f);
-          }
-          if (empty && f < best_fair)
-          {
-            best_fair = f;
-            best = i;
-          }
+          fallback_fair = f;
+          fallback = i;
         }
-        if (best == loop.size ())
-          best = fallback;
-        if (best == loop.size ())
-          break;
-        const int prev = loop[(best + loop.size () - 1) % loop.size ()], next = loop[(best + 1) % loop.size ()];
-        patch.push_back (tris.add ({prev, loop[best], next}));
-        loop.erase (loop.begin () + static_cast<std::ptrdiff_t> (best));
+        const Eigen::Vector2f a = flat (prev), b = flat (loop[i]), c = flat (next);
+        if (cross2 (b - a, c - b) <= 0.0f)
+          continue;  // reflex in the plane
+        bool empty = true;
+        for (std::size_t j = 0; j < loop.size () && empty; ++j)
+        {
+          const int w = loop[j];
+          if (w == prev || w == loop[i] || w == next)
+            continue;
+          const Eigen::Vector2f p = flat (w);
+          empty = !(cross2 (b - a, p - a) > 0.0f && cross2 (c - b, p - b) > 0.0f && cross2 (a - c, p - c) > 0.0f);
+        }
+        if (empty && f < best_fair)
+        {
+          best_fair = f;
+          best = i;
+        }
       }
-      if (loop.size () == 3)
-      {
-        patch.push_back (tris.add ({loop[0], loop[1], loop[2]}));
-        ++mesh.holes_filled;
-        refineFill (tris, vertex, vertex_normal, patch, whole_loop);
-      }
+      if (best == loop.size ())
+        best = fallback;
+      if (best == loop.size ())
+        break;
+      const int prev = loop[(best + loop.size () - 1) % loop.size ()], next = loop[(best + 1) % loop.size ()];
+      patch.push_back (tris.add ({prev, loop[best], next}));
+      loop.erase (loop.begin () + static_cast<std::ptrdiff_t> (best));
     }
-  };
-  fillHoles ();
-  const std::size_t holes_found = mesh.holes_filled;  // refills below mend, they find no new holes
+    if (loop.size () == 3)
+    {
+      patch.push_back (tris.add ({loop[0], loop[1], loop[2]}));
+      ++mesh.holes_filled;
+      refineFill (tris, vertex, vertex_normal, patch, whole_loop);
+    }
+  }
+}
 
-  // Sharp edges (mesh_sharpening.h): the vertices near creases move onto their faces' planes, edges across
-  // creases flip to run along them. Measured on the test box (0.5 % noise): normal error of the triangles
-  // near edges 39.9 -> 8.2 degrees, RMS distance to the truth 0.066 -> 0.047 % of the diagonal.
+// Sharp edges (mesh_sharpening.h): the vertices near creases move onto their faces' planes, edges across
+// creases flip to run along them. Measured on the test box (0.5 % noise): normal error of the triangles
+// near edges 39.9 -> 8.2 degrees, RMS distance to the truth 0.066 -> 0.047 % of the diagonal.
+void CoverRepair::sharpen ()
+{
   if (o.sharpen_creases)
   {
     std::vector<Triangle> alive;
@@ -782,10 +814,13 @@ CoverMesh meshSphereCover (const std::vector<Eigen::Vector3f> &points, const std
     tris = TriangleSet (std::move (alive), vertex.size ());
     orient ();  // recounts the components over the new triangle ids
   }
+}
 
-  // Triangles that cut each other (mostly fills bent over a crease) go, and their holes are filled again;
-  // up to six rounds. Measured on the box and cylinder, seeds 1, 2, 4, 5: 7-12 and 0-5 pairs left when only the
-  // cut triangles went each round, none with the fans removed from the second round; the dragon needed a fourth.
+// Triangles that cut each other (mostly fills bent over a crease) go, and their holes are filled again;
+// up to six rounds. Measured on the box and cylinder, seeds 1, 2, 4, 5: 7-12 and 0-5 pairs left when only the
+// cut triangles went each round, none with the fans removed from the second round; the dragon needed a fourth.
+void CoverRepair::removeIntersections ()
+{
   for (int round = 0; round < 6; ++round)
   {
     std::vector<std::size_t> alive_ids;
@@ -815,9 +850,11 @@ CoverMesh meshSphereCover (const std::vector<Eigen::Vector3f> &points, const std
     cleanup ();
     fillHoles ();
   }
-  mesh.holes_filled = holes_found;
+}
 
-  // Closed components face outward (positive volume).
+// Closed components face outward (positive volume).
+void CoverRepair::faceOutward ()
+{
   component.resize (tris.size (), -1);
   std::vector<char> closed (components, 1);
   {
@@ -844,11 +881,14 @@ CoverMesh meshSphereCover (const std::vector<Eigen::Vector3f> &points, const std
       if (tris.alive (t) && component[t] >= 0 && closed[component[t]] && volume[component[t]] < 0.0)
         std::swap (tris[t][1], tris[t][2]);
   }
+}
 
-  // Slivers cut off at an open border (a few triangles hanging off a corner) are no part of the surface, nor are
-  // open fragments far smaller than the main surface: on real scans the pieces of thin parts (the dragon's crest
-  // and whiskers, 0.04-3 % of its body's area, each an open patch). Closed components stay unless they are
-  // bubbles of almost no area (measured: one of 0.005 % beside a cylinder, left by the refills).
+// Slivers cut off at an open border (a few triangles hanging off a corner) are no part of the surface, nor are
+// open fragments far smaller than the main surface: on real scans the pieces of thin parts (the dragon's crest
+// and whiskers, 0.04-3 % of its body's area, each an open patch). Closed components stay unless they are
+// bubbles of almost no area (measured: one of 0.005 % beside a cylinder, left by the refills).
+void CoverRepair::dropFragments ()
+{
   {
     // Components afresh: the refills above may have split or joined them.
     std::vector<int> piece (tris.size (), -1);
@@ -896,8 +936,11 @@ CoverMesh meshSphereCover (const std::vector<Eigen::Vector3f> &points, const std
         tris.kill (t);
     }
   }
+}
 
-  // What stays open, and why (the apps report it).
+// What stays open, and why (the apps report it).
+void CoverRepair::reportOpenLoops ()
+{
   for (const BoundaryLoop &boundary : boundaryLoops (tris))
   {
     Eigen::Vector3f facing;
@@ -909,8 +952,11 @@ CoverMesh meshSphereCover (const std::vector<Eigen::Vector3f> &points, const std
       ++mesh.holes_unfilled;
   }
   mesh.holes_left = mesh.holes_over_limit + mesh.open_borders + mesh.holes_unfilled;
+}
 
-  // Keep the used vertices only; vertex normals from the oriented triangles.
+// Keep the used vertices only; vertex normals from the oriented triangles.
+void CoverRepair::output ()
+{
   std::vector<int> new_index (vertex.size (), -1);
   for (std::size_t t = 0; t < tris.size (); ++t)
   {
@@ -935,6 +981,53 @@ CoverMesh meshSphereCover (const std::vector<Eigen::Vector3f> &points, const std
   }
   for (auto &n : mesh.normals)
     n.normalize ();
+}
+
+void CoverRepair::run ()
+{
+  for (std::size_t t = 0; t < tris.size (); ++t)
+    if (degenerate (tris[t]))
+      tris.kill (t);
+  cleanup ();
+  orient ();
+  removeFolds ();
+  cleanup ();  // removing folds can leave a vertex with two fans
+  orient ();   // again, now that no edge contradicts itself
+  fillHoles ();
+  const std::size_t holes_found = mesh.holes_filled;  // refills below mend, they find no new holes
+  sharpen ();  // if o.sharpen_creases
+  removeIntersections ();
+  mesh.holes_filled = holes_found;
+  faceOutward ();
+  dropFragments ();
+  reportOpenLoops ();
+  output ();
+}
+
+}  // namespace
+
+CoverMesh meshSphereCover (const std::vector<Eigen::Vector3f> &points, const std::vector<CoverSphere> &spheres,
+                           const CoverMeshOptions &o)
+{
+  CoverMesh mesh;
+  const int m = static_cast<int> (spheres.size ());
+  if (m < 3 || points.empty ())
+    return mesh;
+  std::vector<Eigen::Vector3f> vertex (m), vertex_normal (m);
+  std::vector<float> centres;
+  float r_max = 0.0f;
+  for (int s = 0; s < m; ++s)
+  {
+    vertex[s] = spheres[s].vertex;
+    vertex_normal[s] = spheres[s].normal;
+    const Eigen::Vector3f &c = points[spheres[s].centre];
+    centres.insert (centres.end (), {c.x (), c.y (), c.z ()});
+    r_max = std::max (r_max, spheres[s].radius);
+  }
+
+  const std::vector<int> label = nearestCentres (points, centres, r_max);
+  std::vector<Triangle> candidates = threeCycles (sphereNeighbours (points, label, vertex));
+  CoverRepair (std::move (vertex), std::move (vertex_normal), std::move (candidates), o, mesh).run ();
   return mesh;
 }
 
