@@ -183,7 +183,7 @@ void KernelDensity::densityPass (const double *sigmas, int count, Visit &visit) 
         const float *p = xyz_ + 3 * u;
         if (count == 1)
         {
-          // One width (the golden-section steps): each term as its neighbour is read, no arrays (a third faster).
+          // One width (the refinement's steps): each term as its neighbour is read, no arrays (a third faster).
           const float c = cutoff[0], f = inv_two_sigma2[0];
           float sum = static_cast<float> (multiplicity_[u]);
           cursor.nextWhile ([&] (std::uint32_t i) {

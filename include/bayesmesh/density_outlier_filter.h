@@ -12,7 +12,7 @@ namespace bayesmesh {
   *
   * Every point gets the Gaussian kernel density (1) over its support set, the point itself and its k nearest
   * distinct neighbours (found once, in one kd-tree pass). The window width is chosen without a hand-picked
-  * kernel size: sigma* minimises the density entropy (2) over a log-spaced scan refined by golden section.
+  * kernel size: sigma* minimises the density entropy (2) over a log-spaced scan refined by Brent's method.
   * A point is kept when Ds > xi = ratio * mean Ds (ratio 0.4 by default).
   *
   * How "the mean density when the data is evenly distributed" is read: the plain mean of Ds over the

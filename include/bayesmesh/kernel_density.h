@@ -80,8 +80,8 @@ public:
   /** (2): En = -sum_k Ds_k / S log(Ds_k / S), S = sum_k Ds_k, over all n points. */
   double entropy (double sigma) const;
 
-  /** Minimises (2) over sigma: a log-spaced scan from spacing()/64 to reach(), then golden-section
-    * refinement around the best sample. The scanned samples (sorted by sigma) go to \a curve. */
+  /** Minimises (2) over sigma: a log-spaced scan from spacing()/64 to reach(), then Brent's method around the
+    * best sample. Every sample (sorted by sigma) goes to \a curve. */
   double minimiseEntropy (std::vector<EntropySample> *curve = nullptr) const;
 
   /** The outlier decision of DensityOutlierFilter: the window width (\a user_sigma if positive, else
