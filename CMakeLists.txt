@@ -21,6 +21,7 @@ include(GNUInstallDirs)
 
 add_library(bayesmesh
   src/point_io.cpp
+  src/unit_frame.cpp
   src/point_types.cpp
   src/neighbours.cpp
   src/kernel_density.cpp

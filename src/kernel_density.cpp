@@ -289,7 +289,9 @@ std::vector<double> KernelDensity::entropies (const std::vector<double> &sigmas)
 double KernelDensity::minimiseEntropy (std::vector<EntropySample> *curve) const
 {
   std::vector<EntropySample> samples;
-  if (uniqueSize () < 2 || !(spacing_ > 0.0) || !(reach_ > 0.0))
+  // Non-finite distances (coordinates near float's limits: the stages work in the unit frame so that this does
+  // not happen) leave no width to scan.
+  if (uniqueSize () < 2 || !(spacing_ > 0.0) || !(reach_ > 0.0) || !std::isfinite (spacing_) || !std::isfinite (reach_))
   {
     if (curve)
       curve->clear ();
@@ -303,8 +305,11 @@ double KernelDensity::minimiseEntropy (std::vector<EntropySample> *curve) const
   // Scan: two samples an octave from far below the spacing (En ~ log n) up to the table's reach, in one pass.
   const double lo = spacing_ / 64.0, hi = std::max (reach_, 2.0 * spacing_);
   const double step = std::sqrt (2.0);
+  // Bounded by a count as well, so that no spacing or reach can make it endless: 256 half-octave steps span a
+  // ratio of 2^128, far beyond any neighbour table's.
+  constexpr std::size_t kMaxScan = 256;
   std::vector<double> scan;
-  for (double s = lo; s <= hi * 1.0001; s *= step)
+  for (double s = lo; s <= hi * 1.0001 && scan.size () < kMaxScan; s *= step)
     scan.push_back (s);
   const std::vector<double> scanned = entropies (scan);
   for (std::size_t i = 0; i < scan.size (); ++i)

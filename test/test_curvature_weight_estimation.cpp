@@ -132,6 +132,43 @@ TEST (CurvatureWeightEstimation, UsesGivenDensitiesAndIndices)
   EXPECT_TRUE (out.empty ());
 }
 
+// Issue 13, row 9: 3,000 distinct points at 1e-30 gave "too few distinct points" (squared distances underflow
+// float). The estimator works on a unit-frame copy: the normals and penalties are those at unit scale (up to
+// float rounding of the scaled input), the output keeps the input's own coordinates.
+TEST (CurvatureWeightEstimation, TinyAndHugeScalesGiveTheUnitScaleWeights)
+{
+  test::SampleOptions o;
+  o.shape = Shape::Box;
+  o.noise = 0.002;
+  o.num_points = 3000;
+  o.seed = 5;
+  const auto unit = test::sampleShape (o);
+  for (const double scale : {1e-30, 1e30})
+  {
+    auto scaled = std::make_shared<pcl::PointCloud<pcl::PointXYZ>> (*unit.cloud);
+    for (auto &p : *scaled)
+      p.getVector3fMap () = (scale * p.getVector3fMap ().cast<double> ()).cast<float> ();
+    CurvatureWeightEstimation<pcl::PointXYZ> a, b;
+    pcl::PointCloud<PointWeighted> at_unit, at_scale;
+    a.setInputCloud (unit.cloud);
+    a.compute (at_unit);
+    b.setInputCloud (scaled);
+    b.compute (at_scale);
+    ASSERT_EQ (at_scale.size (), scaled->size ()) << scale;
+    EXPECT_NEAR (b.getSigma () / (scale * a.getSigma ()), 1.0, 0.01) << scale;
+    std::size_t agree = 0;
+    for (std::size_t i = 0; i < at_scale.size (); ++i)
+    {
+      const auto &p = at_scale[i], &q = at_unit[i];
+      ASSERT_EQ (p.getVector3fMap (), (*scaled)[i].getVector3fMap ()) << "the input's coordinates";
+      ASSERT_TRUE (p.getNormalVector3fMap ().allFinite ()) << scale << " point " << i;
+      agree += std::abs (p.getNormalVector3fMap ().dot (q.getNormalVector3fMap ())) > 0.999f &&
+               std::abs (p.penalty - q.penalty) < 0.01f;
+    }
+    EXPECT_GT (agree, 0.98 * at_scale.size ()) << scale;
+  }
+}
+
 TEST (CurvatureWeightEstimation, BadInputs)
 {
   using Cloud = pcl::PointCloud<pcl::PointXYZ>;

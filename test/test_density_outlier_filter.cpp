@@ -115,6 +115,55 @@ TEST (DensityOutlierFilter, ScaleInvariance)
   EXPECT_LE (diff.size (), 10u);
 }
 
+namespace {
+
+// The cloud with every coordinate times 2^e: exact in float, so the unit frame (unit_frame.h) sees the same cloud.
+pcl::PointCloud<pcl::PointXYZ>::Ptr timesPowerOfTwo (const pcl::PointCloud<pcl::PointXYZ> &cloud, int e)
+{
+  auto out = std::make_shared<pcl::PointCloud<pcl::PointXYZ>> (cloud);
+  for (auto &p : *out)
+    p.getVector3fMap () = p.getVector3fMap ().unaryExpr ([e] (float v) { return std::ldexp (v, e); });
+  return out;
+}
+
+}  // namespace
+
+// Issue 13, rows 1 and 3: at 1e30 the squared distances overflow float and the entropy scan ran for ever; near
+// FLT_MAX (2^127) the kd-tree recursed without end; at 1e-30 they underflow. In the unit frame the decision is
+// the same at every scale, bit for bit, and sigma scales exactly.
+TEST (DensityOutlierFilter, ExtremeScalesGiveTheSameDecision)
+{
+  const auto s = test::sampleNoisy (Shape::Sphere, 20000, 4);
+  DensityOutlierFilter<pcl::PointXYZ> tiny, huge, limit, unit;
+  const pcl::Indices k_tiny = runFilter (timesPowerOfTwo (*s.cloud, -100), tiny);
+  const pcl::Indices k_huge = runFilter (timesPowerOfTwo (*s.cloud, 100), huge);
+  const pcl::Indices k_limit = runFilter (timesPowerOfTwo (*s.cloud, 126), limit);
+  const pcl::Indices k_unit = runFilter (s.cloud, unit);
+  ASSERT_GT (tiny.getSigma (), 0.0);
+  EXPECT_EQ (k_huge, k_tiny);
+  EXPECT_EQ (k_limit, k_tiny);
+  EXPECT_EQ (huge.getSigma (), std::ldexp (tiny.getSigma (), 200));
+  EXPECT_EQ (limit.getSigma (), std::ldexp (tiny.getSigma (), 226));
+  EXPECT_EQ (huge.getDensities (), tiny.getDensities ());
+  // And the same as at unit scale, up to float rounding (the unit cloud is used as it is).
+  EXPECT_NEAR (std::ldexp (tiny.getSigma (), 100) / unit.getSigma (), 1.0, 0.01);
+  EXPECT_NEAR (double (k_tiny.size ()) / k_unit.size (), 1.0, 0.005);
+}
+
+// The scan itself is bounded: on points whose squared distances overflow float (the filter never gives it such
+// points) it returns at once instead of looping for ever.
+TEST (DensityOutlierFilter, EntropyScanEndsOnOverflowingDistances)
+{
+  const auto s = test::sampleNoisy (Shape::Sphere, 2000, 4);
+  std::vector<Eigen::Vector3f> points;
+  for (const auto &p : *s.cloud)
+    points.push_back (1e30f * p.getVector3fMap ());
+  const KernelDensity density (points, kDefaultSupportSize, 1);
+  std::vector<EntropySample> curve;
+  EXPECT_EQ (density.minimiseEntropy (&curve), 0.0);
+  EXPECT_TRUE (curve.empty ());
+}
+
 TEST (DensityOutlierFilter, EntropyCurveShape)
 {
   const auto o = options (Shape::Sphere, 0.005, 0.05);

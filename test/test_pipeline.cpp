@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
 
 using namespace bayesmesh;
 using bayesmesh::test::Shape;
@@ -102,4 +103,36 @@ TEST (Pipeline, RejectsWhatCannotBeMeshed)
   two->push_back ({0.0f, 0.0f, 0.0f});
   two->push_back ({1.0f, 0.0f, 0.0f});
   EXPECT_THROW (pipeline.reconstruct (two), std::runtime_error);
+}
+
+// Issue 13, rows 1 and 3: the whole chain at 2^-100, 2^100 (~1e30: the filter never returned) and 2^126 (near
+// FLT_MAX: FLANN recursed without end). Every stage works in the unit frame, which is the same cloud at these
+// exact scalings: the same mesh, scaled.
+TEST (Pipeline, ExtremeScalesGiveTheSameMesh)
+{
+  const auto s = test::sampleNoisy (Shape::Box, 40000, 6);
+  std::vector<TriangleMeshData> meshes;
+  const int exponents[] = {-100, 100, 126};
+  for (const int e : exponents)
+  {
+    auto scaled = std::make_shared<pcl::PointCloud<pcl::PointXYZ>> (*s.cloud);
+    for (auto &p : *scaled)
+      p.getVector3fMap () = p.getVector3fMap ().unaryExpr ([e] (float v) { return std::ldexp (v, e); });
+    Pipeline pipeline;
+    meshes.push_back (pipeline.reconstruct (scaled));
+    EXPECT_EQ (pipeline.getReport ().mesh.boundary_edges, 0u) << e;
+    EXPECT_EQ (pipeline.getReport ().mesh.components, 1u) << e;
+  }
+  const double diagonal = test::diagonal (Shape::Box);
+  for (std::size_t k = 1; k < meshes.size (); ++k)
+  {
+    ASSERT_EQ (meshes[k].triangles, meshes[0].triangles) << exponents[k];
+    ASSERT_EQ (meshes[k].vertices.size (), meshes[0].vertices.size ());
+    double worst = 0.0;
+    for (std::size_t v = 0; v < meshes[0].vertices.size (); ++v)
+      worst = std::max (worst, (meshes[k].vertices[v].cast<double> () * std::ldexp (1.0, -exponents[k]) -
+                                meshes[0].vertices[v].cast<double> () * std::ldexp (1.0, -exponents[0]))
+                                   .norm ());
+    EXPECT_LE (worst, 1e-4 * diagonal) << exponents[k];
+  }
 }

@@ -63,6 +63,10 @@ private:
   double radius_factor_ = 6.0;
   int threads_ = 0;
   bool radius_derived_ = false;
+  // The caller's clouds and radius while compute () works on unit-frame copies.
+  bool in_unit_frame_ = false;
+  typename pcl::PointCloud<PointInT>::ConstPtr given_input_, given_surface_;
+  double given_radius_ = 0.0;
 };
 
 }  // namespace bayesmesh

@@ -4,6 +4,7 @@
 #include <bayesmesh/density_outlier_filter.h>
 
 #include <bayesmesh/neighbours.h>
+#include <bayesmesh/unit_frame.h>
 #include <cmath>
 #include <limits>
 
@@ -89,14 +90,16 @@ void bayesmesh::BayesianShrink<PointInT, PointOutT>::performProcessing (pcl::Poi
   if (state.points.empty ())
     return;
   auto source = [&] (std::size_t j) { return whole_cloud ? static_cast<pcl::index_t> (j) : origin[j]; };
-  // Fewer than two distinct points have no sigma: shrinkPoints then moves nothing.
+  // Fewer than two distinct points have no sigma: shrinkPoints then moves nothing. It works in the unit frame
+  // (unit_frame.h); the densities (1) and the moves over sigma are the same there.
   options_.final_filter = final_filter_;
-  shrinkPoints (state, whole_cloud ? densities_ : ds, sigma_, options_);
+  const UnitFrame frame = toWorkingFrame (state.points);
+  shrinkPoints (state, whole_cloud ? densities_ : ds, sigma_ / frame.scale, options_);
   timings_.graph = state.graph_seconds;
   timings_.frames = state.frames_seconds;
   timings_.updates = state.updates_seconds;
   iterations_ = state.iterations;
-  last_displacement_ = state.last_displacement;
+  last_displacement_ = state.last_displacement * frame.scale;
   converged_ = state.converged;
 
   timings_.final_filter = state.filter_seconds;
@@ -116,7 +119,7 @@ void bayesmesh::BayesianShrink<PointInT, PointOutT>::performProcessing (pcl::Poi
     }
     PointOutT p;
     pcl::copyPoint (cloud[source (j)], p);  // carries colour, intensity, ... where both types have them
-    p.getVector3fMap () = state.shrunk[u];
+    p.getVector3fMap () = frame.isIdentity () ? state.shrunk[u] : frame.fromUnitFloat (state.shrunk[u]);
     detail::writeShrunk (p, state.normals[u], state.curvature[u], state.penalty[u], state.final_density[u]);
     output.push_back (p);
   }

@@ -2,6 +2,7 @@
 
 #include <bayesmesh/curvature_weight_estimation.h>
 #include <bayesmesh/density_outlier_filter.h>
+#include <bayesmesh/unit_frame.h>
 
 #include <Eigen/Eigenvalues>
 #include <omp.h>
@@ -47,25 +48,69 @@ bool bayesmesh::CurvatureWeightEstimation<PointInT, PointOutT>::initCompute ()
     this->search_radius_ = radius_factor_ * sigma_;
     radius_derived_ = true;
   }
-  return pcl::Feature<PointInT, PointOutT>::initCompute ();
+
+  // The neighbour search and the PCA run on a copy in the unit frame (unit_frame.h) when the cloud is far from
+  // it (at 1e-30 the squared distances underflow float, at 1e30 they overflow); the output keeps the input's
+  // coordinates. Normals and the ratios (4) do not change with the frame.
+  Bounds bounds;
+  for (const auto *cloud : {this->input_.get (), this->surface_.get ()})
+    if (cloud)
+      for (const auto &p : *cloud)
+        bounds.add (p.x, p.y, p.z);
+  const UnitFrame frame = bounds.workingFrame ();
+  if (!frame.isIdentity ())
+  {
+    const auto toUnit = [&] (const typename pcl::PointCloud<PointInT>::ConstPtr &cloud) {
+      auto unit = std::make_shared<pcl::PointCloud<PointInT>> (*cloud);
+      for (auto &p : *unit)
+        p.getVector3fMap () = frame.toUnitFloat (p.getVector3fMap ().template cast<double> ());
+      return unit;
+    };
+    given_input_ = this->input_;
+    given_surface_ = this->surface_;
+    given_radius_ = this->search_radius_;
+    this->input_ = toUnit (given_input_);
+    if (given_surface_)
+      this->surface_ = given_surface_ == given_input_ ? this->input_ : toUnit (given_surface_);
+    this->search_radius_ /= frame.scale;
+    in_unit_frame_ = true;
+  }
+  if (!pcl::Feature<PointInT, PointOutT>::initCompute ())
+  {
+    deinitCompute ();  // the base has not always called it
+    return false;
+  }
+  return true;
 }
 
 template <typename PointInT, typename PointOutT>
 bool bayesmesh::CurvatureWeightEstimation<PointInT, PointOutT>::deinitCompute ()
 {
+  const bool ok = pcl::Feature<PointInT, PointOutT>::deinitCompute ();
+  if (in_unit_frame_)
+  {
+    this->input_ = given_input_;
+    if (given_surface_)  // else the base has dropped its stand-in surface
+      this->surface_ = given_surface_;
+    this->search_radius_ = given_radius_;
+    given_input_.reset ();
+    given_surface_.reset ();
+    in_unit_frame_ = false;
+  }
   // A derived radius belongs to this run's sigma, not to the next input.
   if (radius_derived_)
   {
     this->search_radius_ = 0.0;
     radius_derived_ = false;
   }
-  return pcl::Feature<PointInT, PointOutT>::deinitCompute ();
+  return ok;
 }
 
 template <typename PointInT, typename PointOutT>
 void bayesmesh::CurvatureWeightEstimation<PointInT, PointOutT>::computeFeature (PointCloudOut &output)
 {
-  const auto &input = *this->input_;
+  const auto &input = *this->input_;  // in the unit frame if initCompute moved it there
+  const auto &given = in_unit_frame_ ? *given_input_ : input;
   const auto &surface = *this->surface_;
   const pcl::Indices &indices = *this->indices_;
   const float nan = std::numeric_limits<float>::quiet_NaN ();
@@ -80,7 +125,7 @@ void bayesmesh::CurvatureWeightEstimation<PointInT, PointOutT>::computeFeature (
     {
       const PointInT &p = input[indices[j]];
       PointOutT &out = output[j];
-      out.x = p.x; out.y = p.y; out.z = p.z;
+      out.x = given[indices[j]].x; out.y = given[indices[j]].y; out.z = given[indices[j]].z;
       out.normal_x = out.normal_y = out.normal_z = nan;
       out.curvature = nan;
       out.penalty = out.weight = 0.0f;

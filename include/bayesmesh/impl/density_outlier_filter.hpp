@@ -3,6 +3,7 @@
 #include <bayesmesh/density_outlier_filter.h>
 
 #include <bayesmesh/neighbours.h>
+#include <bayesmesh/unit_frame.h>
 #include <cmath>
 #include <limits>
 
@@ -51,13 +52,18 @@ void bayesmesh::DensityOutlierFilter<PointT>::applyFilter (pcl::Indices &indices
     return;
   }
 
+  // The densities (1) depend on distances over sigma only: in the unit frame they are the same, and sigma
+  // scales with the frame.
+  const UnitFrame frame = toWorkingFrame (points);
   KernelDensity::Decision decision =
-      KernelDensity (std::move (points), k_, threads_).decide (user_sigma_, width_factor_);
+      KernelDensity (std::move (points), k_, threads_).decide (user_sigma_ / frame.scale, width_factor_);
   releaseFreedMemory ();  // the neighbour lists and the merged points
-  sigma_ = decision.sigma;
-  entropy_sigma_ = decision.entropy_sigma;
+  sigma_ = decision.sigma * frame.scale;
+  entropy_sigma_ = decision.entropy_sigma * frame.scale;
   mean_density_ = decision.mean;
   curve_ = std::move (decision.curve);
+  for (auto &sample : curve_)
+    sample.sigma *= frame.scale;
   const std::vector<float> &ds = decision.densities;
   const double xi = ratio_ * mean_density_;
 

@@ -1,6 +1,7 @@
 #pragma once
 
 #include <bayesmesh/sphere_cover_mesher.h>
+#include <bayesmesh/unit_frame.h>
 
 #include <pcl/conversions.h>
 
@@ -34,9 +35,14 @@ bayesmesh::CoverMesh bayesmesh::SphereCoverMesher<PointNT>::build ()
     normals.push_back (n.normalized ());
     weights.push_back (std::isfinite (detail::weightOf (p)) ? detail::weightOf (p) : 0.0f);
   }
+  // The cover and the mesh are made in the unit frame (unit_frame.h), the vertices moved back after.
+  const UnitFrame frame = toWorkingFrame (points);
   const std::vector<CoverSphere> spheres = coverBySpheres (points, normals, weights, cover_);
   spheres_ = spheres.size ();
   CoverMesh mesh = meshSphereCover (points, spheres, mesh_);
+  if (!frame.isIdentity ())
+    for (auto &v : mesh.vertices)
+      v = frame.fromUnitFloat (v);
   mesh_report_ = CoverMesh ();
   mesh_report_.holes_filled = mesh.holes_filled;
   mesh_report_.holes_left = mesh.holes_left;
