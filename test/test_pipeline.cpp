@@ -7,6 +7,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
+#include <new>
 
 using namespace bayesmesh;
 using bayesmesh::test::Shape;
@@ -88,6 +90,11 @@ TEST (Pipeline, KeptStagesPartitionTheInput)
   for (const auto &p : *pipeline.getRemovedCloud ())
     highest_removed = std::max (highest_removed, p.density);
   EXPECT_LT (highest_removed, lowest_kept);
+  // The filter's clouds carry a density only: every other field is zero, not stale memory (issue 13, row 4).
+  for (const auto *cloud : {pipeline.getFilteredCloud ().get (), pipeline.getRemovedCloud ().get ()})
+    for (const auto &p : *cloud)
+      ASSERT_TRUE (p.weight == 0.0f && p.penalty == 0.0f && p.curvature == 0.0f &&
+                   p.getNormalVector4fMap () == Eigen::Vector4f::Zero () && p.data[3] == 1.0f);
   // Most removed points are the sampled outliers.
   std::size_t outliers = 0;
   for (const bool o : s.is_outlier)
@@ -103,6 +110,20 @@ TEST (Pipeline, RejectsWhatCannotBeMeshed)
   two->push_back ({0.0f, 0.0f, 0.0f});
   two->push_back ({1.0f, 0.0f, 0.0f});
   EXPECT_THROW (pipeline.reconstruct (two), std::runtime_error);
+}
+
+// Issue 13, row 4: PointWeighted is zero-initialised by its constructor, as PCL's own point types are.
+TEST (Pipeline, PointWeightedStartsAtZero)
+{
+  alignas (PointWeighted) unsigned char memory[sizeof (PointWeighted)];
+  std::memset (memory, 0xa5, sizeof memory);
+  const PointWeighted *p = new (memory) PointWeighted;
+  EXPECT_EQ (p->getVector4fMap (), Eigen::Vector4f (0, 0, 0, 1));
+  EXPECT_EQ (p->getNormalVector4fMap (), Eigen::Vector4f::Zero ());
+  EXPECT_EQ (p->curvature, 0.0f);
+  EXPECT_EQ (p->penalty, 0.0f);
+  EXPECT_EQ (p->density, 0.0f);
+  EXPECT_EQ (p->weight, 0.0f);
 }
 
 // Issue 13, rows 1 and 3: the whole chain at 2^-100, 2^100 (~1e30: the filter never returned) and 2^126 (near

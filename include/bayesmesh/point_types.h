@@ -13,9 +13,13 @@ namespace bayesmesh {
   * - penalty: the curvature penalty Cur = (l2 - l1) / l3 of (4): near 1 where flat, near 0 at edges and noise.
   * - density: the kernel density Ds of (1).
   * - weight: w = Ds * Cur of (5).
+  * Default-constructed every field is 0 (and the homogeneous coordinate 1), as with PCL's own point types: a
+  * point built field by field must not carry stale memory into a file.
   */
 struct EIGEN_ALIGN16 PointWeighted
 {
+  constexpr PointWeighted () : data{0.0f, 0.0f, 0.0f, 1.0f}, data_n{0.0f, 0.0f, 0.0f, 0.0f}, data_c{0.0f, 0.0f, 0.0f, 0.0f} {}
+
   PCL_ADD_POINT4D;
   PCL_ADD_NORMAL4D;
   union {
