@@ -13,7 +13,9 @@
 #include <sys/resource.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cctype>
+#include <cstring>
 #include <cerrno>
 #include <cmath>
 #include <cstdio>
@@ -161,25 +163,57 @@ FilteredCloud filterOutliers (const pcl::PointCloud<pcl::PointXYZ>::ConstPtr &cl
   return out;
 }
 
-pcl::PointCloud<PointWeighted>::Ptr loadWeightedCloud (const std::string &path, int threads)
+pcl::PointCloud<PointWeighted>::Ptr loadWeightedCloud (const std::string &path, int threads, UnitFrame &frame)
 {
-  const auto xyz = loadPoints (path);  // validates the file: PCL's own reader crashes on some garbage
+  // Validates the file (PCL's own reader crashes on some garbage) and gives the positions, read in double, in
+  // the unit frame: the PCD may hold them as double (written far from the origin), which PCL's conversion into
+  // float fields does not read.
+  const auto xyz = loadPoints ({path}, frame);
   auto cloud = std::make_shared<pcl::PointCloud<PointWeighted>> ();
   pcl::PCLPointCloud2 blob;
   const bool pcd = path.size () > 4 && path.compare (path.size () - 4, 4, ".pcd") == 0;
   if (pcd && pcl::io::loadPCDFile (path, blob) == 0 && pcl::getFieldIndex (blob, "normal_x") >= 0)
   {
+    // loadPoints kept the rows whose x, y, z are finite, in order.
+    std::vector<bool> finite (std::size_t (blob.width) * blob.height, true);
+    for (auto &f : blob.fields)
+      if ((f.name == "x" || f.name == "y" || f.name == "z") && f.count == 1)
+      {
+        for (std::size_t row = 0; row < finite.size (); ++row)
+        {
+          const std::uint8_t *at = blob.data.data () + row * blob.point_step + f.offset;
+          double v = 0.0;
+          if (f.datatype == pcl::PCLPointField::FLOAT64)
+            std::memcpy (&v, at, sizeof v);
+          else if (f.datatype == pcl::PCLPointField::FLOAT32)
+          {
+            float single;
+            std::memcpy (&single, at, sizeof single);
+            v = single;
+          }
+          finite[row] = finite[row] && std::isfinite (v);
+        }
+        f.name = "_";  // the positions are loadPoints' own
+      }
     pcl::PointCloud<PointWeighted> read;
     pcl::fromPCLPointCloud2 (blob, read);
+    if (read.size () != finite.size () ||
+        std::size_t (std::count (finite.begin (), finite.end (), true)) != xyz->size ())
+      throw std::runtime_error ("PCL's reader and loadPoints disagree on the points of '" + path + "'");
     const bool has_weight = pcl::getFieldIndex (blob, "weight") >= 0;
-    for (const auto &p : read)
-      if (p.getVector3fMap ().allFinite () && p.getNormalVector3fMap ().allFinite ())
-      {
-        PointWeighted q = p;
-        if (!has_weight)
-          q.weight = 1.0f;
-        cloud->push_back (q);
-      }
+    std::size_t next = 0;
+    for (std::size_t row = 0; row < read.size (); ++row)
+    {
+      if (!finite[row])
+        continue;
+      PointWeighted q = read[row];
+      q.getVector3fMap () = (*xyz)[next++].getVector3fMap ();
+      if (!q.getNormalVector3fMap ().allFinite ())
+        continue;
+      if (!has_weight)
+        q.weight = 1.0f;
+      cloud->push_back (q);
+    }
     return cloud;
   }
   CurvatureWeightEstimation<pcl::PointXYZ> weights;
@@ -192,7 +226,7 @@ pcl::PointCloud<PointWeighted>::Ptr loadWeightedCloud (const std::string &path, 
 }
 
 MeshResult meshAndWrite (const pcl::PointCloud<PointWeighted>::ConstPtr &cloud, double tolerance, int max_hole_edges,
-                         const std::string &path)
+                         const std::string &path, const UnitFrame &frame)
 {
   SphereCoverMesher<PointWeighted> mesher;
   mesher.setErrorTolerance (tolerance);
@@ -220,7 +254,7 @@ MeshResult meshAndWrite (const pcl::PointCloud<PointWeighted>::ConstPtr &cloud, 
   result.holes_over_limit = mesher.getHolesOverLimit ();
   result.open_borders = mesher.getOpenBorders ();
   result.holes_unfilled = mesher.getHolesUnfilled ();
-  saveMesh (path, v, n, t);
+  saveMesh (path, v, n, t, frame);
   return result;
 }
 

@@ -4,6 +4,7 @@
 
 #include <bayesmesh/mesh_checks.h>
 #include <bayesmesh/point_types.h>
+#include <bayesmesh/unit_frame.h>
 
 #include <pcl/Vertices.h>
 
@@ -82,19 +83,19 @@ struct FilteredCloud
 };
 FilteredCloud filterOutliers (const pcl::PointCloud<pcl::PointXYZ>::ConstPtr &cloud, int threads);
 
-/** A cloud with normals and weights for the mesher: a PCD with normal fields (bayesmesh_shrink's output) as it
-  * is, anything else through CurvatureWeightEstimation. */
-pcl::PointCloud<PointWeighted>::Ptr loadWeightedCloud (const std::string &path, int threads);
+/** A cloud with normals and weights for the mesher, in its unit frame (loadPoints (paths, frame)): a PCD with
+  * normal fields (bayesmesh_shrink's output) as it is, anything else through CurvatureWeightEstimation. */
+pcl::PointCloud<PointWeighted>::Ptr loadWeightedCloud (const std::string &path, int threads, UnitFrame &frame);
 
-/** Meshes \a cloud with SphereCoverMesher, checks the mesh (mesh_checks.h) and writes it (saveMesh); throws when
-  * no triangle could be made. */
+/** Meshes \a cloud (in \a frame) with SphereCoverMesher, checks the mesh (mesh_checks.h) and writes it out of the
+  * frame (saveMesh); throws when no triangle could be made. */
 struct MeshResult
 {
   MeshReport report;
   std::size_t spheres = 0, holes_filled = 0, holes_over_limit = 0, open_borders = 0, holes_unfilled = 0;
 };
 MeshResult meshAndWrite (const pcl::PointCloud<PointWeighted>::ConstPtr &cloud, double tolerance, int max_hole_edges,
-                         const std::string &path);
+                         const std::string &path, const UnitFrame &frame);
 
 /** "85 holes filled; open: 2 over -max_hole, 10 open borders, 1 not fillable" */
 std::string describeHoles (std::size_t filled, std::size_t over_limit, std::size_t open_borders, std::size_t unfilled);

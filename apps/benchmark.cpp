@@ -46,11 +46,12 @@ int main (int argc, char **argv)
       source = std::string ("synthetic ") + test::shapeName (o.shape);
     }
     else
+    {
+      UnitFrame frame;  // timings and memory only: the unit frame the apps work in
+      cloud = loadPoints (args.positional (), frame);
       for (const auto &path : args.positional ())
-      {
-        *cloud += *loadPoints (path);
         source += (source.empty () ? "" : " + ") + path;
-      }
+    }
     const double n = static_cast<double> (cloud->size ());
     const double before = app::currentMemoryBytes ();
     std::printf ("input            %s, %zu points\n", source.c_str (), cloud->size ());

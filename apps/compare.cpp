@@ -220,15 +220,19 @@ int main (int argc, char **argv)
                " points, noise " + app::text (o.noise) + ", outliers " + app::text (o.outlier_fraction) +
                ", seed " + std::to_string (o.seed);
     }
-    else
+    UnitFrame frame;  // of the input files: every method, and the ground truth, work in it
+    if (!args.positional ().empty ())
+    {
+      cloud = loadPoints (args.positional (), frame);
       for (const auto &path : args.positional ())
-      {
-        *cloud += *loadPoints (path);
         source += (source.empty () ? "" : " + ") + path;
-      }
+    }
     if (args.has ("-gt"))
     {
-      const TriangleMesh gt = loadMesh (args.text ("-gt", ""));
+      UnitFrame gt_frame;
+      TriangleMesh gt = loadMesh (args.text ("-gt", ""), gt_frame);
+      for (auto &v : gt.vertices)
+        v = frame.toUnitFloat (gt_frame.fromUnit (v));
       truth = test::meshTruth (gt.vertices, gt.triangles);
     }
 
@@ -305,7 +309,7 @@ int main (int argc, char **argv)
         for (char &c : file)
           c = std::isalnum (static_cast<unsigned char> (c)) ? static_cast<char> (std::tolower (c)) : '_';
         saveMesh ((std::filesystem::path (out_dir) / (file + ".ply")).string (), r.vertices, vertexNormals (r),
-                  r.triangles);
+                  r.triangles, frame);
       }
     }
 

@@ -31,7 +31,7 @@ int main (int argc, char **argv)
     checkWritable (out, {"pcd", "ply"});
 
     DensityOutlierFilter<pcl::PointXYZ> filter (true);
-    filter.setSigma (args.number ("-sigma", 0.0));
+    const double sigma = args.number ("-sigma", 0.0);
     filter.setThresholdRatio (args.number ("-ratio", 0.4));
     filter.setNegative (args.integer ("-negative", 0) != 0);
     filter.setNeighbours (args.integer ("-k", 24));
@@ -40,7 +40,9 @@ int main (int argc, char **argv)
       throw std::runtime_error ("-k must be at least 1 and -ratio not negative");
 
     app::Stopwatch load_time;
-    const auto cloud = loadPoints (in);
+    UnitFrame frame;  // the cloud is read into its unit frame; sigma is given and printed in the file's units
+    const auto cloud = loadPoints ({in}, frame);
+    filter.setSigma (sigma / frame.scale);
     std::printf ("loaded %zu points from %s in %.3f s\n", cloud->size (), in.c_str (), load_time.seconds ());
 
     app::Stopwatch filter_time;
@@ -48,13 +50,13 @@ int main (int argc, char **argv)
     filter.setInputCloud (cloud);
     filter.filter (result);
     const double seconds = filter_time.seconds ();
-    std::printf ("sigma %.6g (entropy minimum %.6g), mean density %.4g, threshold %.4g\n", filter.getSigma (),
-                 filter.getEntropyOptimalSigma (), filter.getMeanDensity (), filter.getThreshold ());
+    std::printf ("sigma %.6g (entropy minimum %.6g), mean density %.4g, threshold %.4g\n", filter.getSigma () * frame.scale,
+                 filter.getEntropyOptimalSigma () * frame.scale, filter.getMeanDensity (), filter.getThreshold ());
     std::printf ("kept %zu, removed %zu of %zu points in %.3f s\n", cloud->size () - filter.getRemovedIndices ()->size (),
                  filter.getRemovedIndices ()->size (), cloud->size (), seconds);
     if (result.empty ())
       throw std::runtime_error ("no point left to write");
-    savePoints (out, result);
+    savePoints (out, result, frame);
     std::printf ("wrote %zu points to %s\n", result.size (), out.c_str ());
     return 0;
   });

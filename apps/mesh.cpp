@@ -32,11 +32,13 @@ int main (int argc, char **argv)
       throw std::runtime_error ("-tolerance must be positive");
 
     app::Stopwatch watch;
-    const auto cloud = app::loadWeightedCloud (in, args.integer ("-threads", 0));
+    UnitFrame frame;
+    const auto cloud = app::loadWeightedCloud (in, args.integer ("-threads", 0), frame);
+    checkCoordinates (out, frame);
     std::printf ("loaded %zu points with normals from %s in %.3f s\n", cloud->size (), in.c_str (), watch.seconds ());
 
     app::Stopwatch mesh_time;
-    const app::MeshResult m = app::meshAndWrite (cloud, tolerance, args.integer ("-max_hole", 200), out);
+    const app::MeshResult m = app::meshAndWrite (cloud, tolerance, args.integer ("-max_hole", 200), out, frame);
     const MeshReport &r = m.report;
     std::printf ("mesh: %zu spheres, %zu vertices, %zu triangles, %zu boundary edges, %zu non-manifold edges, "
                  "%zu components, Euler %ld, %zu self-intersecting pairs, %.3f s\n%s\n",

@@ -41,6 +41,14 @@ int main (int argc, char **argv)
       return args.help () ? 0 : 1;
     }
     const std::string out = files.back ();
+    std::vector<std::string> inputs (files.begin (), files.end () - 1);
+    if (has_conf)
+    {
+      const std::string conf = args.text ("-conf", "");
+      if (std::filesystem::path (conf).extension () != ".conf")
+        throw std::runtime_error ("-conf: '" + conf + "' is not a .conf file");
+      inputs.push_back (conf);
+    }
     checkWritable (out, {"ply", "obj", "vtk", "stl"});
     const std::string stages_dir = args.text ("-save_stages", "");
     const char *stage_files[] = {"1_filter_kept.pcd", "1_filter_removed.pcd", "2_weights.pcd", "3_shrunk.pcd"};
@@ -69,16 +77,10 @@ int main (int argc, char **argv)
       throw std::runtime_error ("-ratio must not be negative");
 
     app::Stopwatch total;
-    auto cloud = std::make_shared<pcl::PointCloud<pcl::PointXYZ>> ();
-    for (std::size_t i = 0; i + 1 < files.size (); ++i)
-      *cloud += *loadPoints (files[i]);
-    if (has_conf)
-    {
-      const std::string conf = args.text ("-conf", "");
-      if (std::filesystem::path (conf).extension () != ".conf")
-        throw std::runtime_error ("-conf: '" + conf + "' is not a .conf file");
-      *cloud += *loadPoints (conf);
-    }
+    // Merged and moved to their unit frame in double (georeferenced scans keep their detail); written back out.
+    UnitFrame frame;
+    const auto cloud = loadPoints (inputs, frame);
+    checkCoordinates (out, frame);
     app::progress ("load", std::to_string (cloud->size ()) + " points", total);
 
     const char *stage_names[] = {"1/3 density filter", "2/3 shrink", "3/3 mesh"};
@@ -95,9 +97,9 @@ int main (int argc, char **argv)
                                                      pipeline.getWeightedCloud (), pipeline.getShrunkCloud ()};
       for (int s = 0; s < 4; ++s)
         if (clouds[s] && !clouds[s]->empty ())
-          savePoints ((std::filesystem::path (stages_dir) / stage_files[s]).string (), *clouds[s]);
+          savePoints ((std::filesystem::path (stages_dir) / stage_files[s]).string (), *clouds[s], frame);
     }
-    saveMesh (out, mesh.vertices, mesh.normals, mesh.triangles);
+    saveMesh (out, mesh.vertices, mesh.normals, mesh.triangles, frame);
 
     const PipelineReport &r = pipeline.getReport ();
     std::printf ("%zu points -> %zu after the filter -> %zu shrunk (%d iterations%s) -> %zu vertices, %zu triangles\n"

@@ -76,7 +76,8 @@ int main (int argc, char **argv)
     scene.point_size = float (point_size);
     if (hasFaces (in))
     {
-      TriangleMesh mesh = loadMesh (in);
+      UnitFrame frame;  // drawn in its unit frame: far from the origin float would lose the detail
+      TriangleMesh mesh = loadMesh (in, frame);
       std::printf ("loaded a mesh of %zu vertices and %zu triangles from %s in %.3f s\n", mesh.vertices.size (),
                    mesh.triangles.size (), in.c_str (), watch.seconds ());
       if (args.has ("-color") || outliers)

@@ -287,7 +287,9 @@ FieldCloud loadFieldCloud (const std::string &path)
 {
   FieldCloud c;
   c.path = path;
-  c.xyz = loadPoints (path);  // validates the file: PCL's own reader crashes on some garbage
+  // Validates the file (PCL's own reader crashes on some garbage); in the unit frame, so that a cloud far from
+  // the origin is drawn with its detail.
+  c.xyz = loadPoints ({path}, c.frame);
   if (!isPcd (path) || pcl::io::loadPCDFile (path, c.blob) != 0)
     return c;
   const pcl::PCLPointField *axes[3] = {c.field ("x"), c.field ("y"), c.field ("z")};
@@ -300,7 +302,7 @@ FieldCloud loadFieldCloud (const std::string &path)
     for (const auto *a : axes)
     {
       const double v = fieldValue (c.blob, *a, row);
-      finite = finite && std::abs (v) <= std::numeric_limits<float>::max ();
+      finite = finite && std::isfinite (v);
     }
     if (finite)
       c.rows.push_back (row);

@@ -10,6 +10,8 @@
 // depth test, edges as lines with a depth bias, all at twice the resolution and averaged down. Only the PNG file
 // is written by VTK (vtkPNGWriter from VTK::IOImage, which needs no display), through point_io's temporary file.
 
+#include <bayesmesh/unit_frame.h>
+
 #include <Eigen/Core>
 
 #include <pcl/PCLPointCloud2.h>
@@ -69,7 +71,8 @@ void savePng (const std::string &path, const Image &image);
 struct FieldCloud
 {
   std::string path;
-  pcl::PointCloud<pcl::PointXYZ>::Ptr xyz;
+  pcl::PointCloud<pcl::PointXYZ>::Ptr xyz;  // in its unit frame
+  bayesmesh::UnitFrame frame;
   pcl::PCLPointCloud2 blob;       // empty unless a .pcd
   std::vector<std::size_t> rows;  // blob row of each point
   std::string field_names = "x y z";

@@ -41,13 +41,14 @@ int main (int argc, char **argv)
       throw std::runtime_error ("-epsilon must be in (0, 0.7], -k at least 3, -iterations at least 1");
 
     app::Stopwatch load_time;
-    auto cloud = loadPoints (in);
+    UnitFrame frame;  // the cloud is read into its unit frame; lengths are printed in the file's units
+    auto cloud = loadPoints ({in}, frame);
     std::printf ("loaded %zu points from %s in %.3f s\n", cloud->size (), in.c_str (), load_time.seconds ());
 
     if (args.integer ("-filter", 1) != 0)
     {
       app::FilteredCloud filtered = app::filterOutliers (cloud, threads);
-      std::printf ("density filter: sigma %.6g, removed %zu, %zu left, %.3f s\n", filtered.sigma, filtered.removed,
+      std::printf ("density filter: sigma %.6g, removed %zu, %zu left, %.3f s\n", filtered.sigma * frame.scale, filtered.removed,
                    filtered.cloud->size (), filtered.seconds);
       cloud = filtered.cloud;
       shrink.setDensities (filtered.densities, filtered.sigma);
@@ -60,11 +61,12 @@ int main (int argc, char **argv)
     std::printf ("shrink: %d iterations (%s), last largest move %.3g (%.3g sigma), final filter removed %zu, "
                  "%zu points, %.3f s\n",
                  shrink.getIterations (), shrink.hasConverged () ? "converged" : "NOT converged",
-                 shrink.getLastDisplacement (), shrink.getLastDisplacement () / std::max (shrink.getSigma (), 1e-300),
+                 shrink.getLastDisplacement () * frame.scale,
+                 shrink.getLastDisplacement () / std::max (shrink.getSigma (), 1e-300),
                  shrink.getRemovedIndices ().size (), result.size (), shrink_time.seconds ());
     if (result.empty ())
       throw std::runtime_error ("no point left to write");
-    savePoints (out, result);
+    savePoints (out, result, frame);
     std::printf ("wrote %s\n", out.c_str ());
     return 0;
   });

@@ -33,7 +33,8 @@ int main (int argc, char **argv)
     const int threads = args.integer ("-threads", 0);
 
     app::Stopwatch load_time;
-    auto cloud = loadPoints (in);
+    UnitFrame frame;  // the cloud is read into its unit frame; -radius and sigma are in the file's units
+    auto cloud = loadPoints ({in}, frame);
     std::printf ("loaded %zu points from %s in %.3f s\n", cloud->size (), in.c_str (), load_time.seconds ());
 
     std::vector<float> densities;
@@ -41,7 +42,7 @@ int main (int argc, char **argv)
     if (args.integer ("-filter", 1) != 0)
     {
       app::FilteredCloud filtered = app::filterOutliers (cloud, threads);
-      std::printf ("density filter: sigma %.6g, kept %zu of %zu points in %.3f s\n", filtered.sigma,
+      std::printf ("density filter: sigma %.6g, kept %zu of %zu points in %.3f s\n", filtered.sigma * frame.scale,
                    filtered.cloud->size (), cloud->size (), filtered.seconds);
       cloud = filtered.cloud;
       densities = std::move (filtered.densities);
@@ -57,7 +58,7 @@ int main (int argc, char **argv)
       filter.filter (kept);
       densities = filter.getDensities ();
       sigma = filter.getSigma ();
-      std::printf ("densities: sigma %.6g in %.3f s\n", sigma, watch.seconds ());
+      std::printf ("densities: sigma %.6g in %.3f s\n", sigma * frame.scale, watch.seconds ());
     }
     if (!(sigma > 0.0) && !args.has ("-k") && !args.has ("-radius"))
       throw std::runtime_error ("all points coincide: there is no neighbourhood to fit a plane to");
@@ -68,13 +69,13 @@ int main (int argc, char **argv)
     weights.setDensities (densities, sigma);
     weights.setNumberOfThreads (threads);
     weights.setKSearch (args.integer ("-k", 0));
-    weights.setRadiusSearch (args.number ("-radius", 0.0));
+    weights.setRadiusSearch (args.number ("-radius", 0.0) / frame.scale);
     pcl::PointCloud<PointWeighted> result;
     weights.compute (result);
     if (result.empty ())
       throw std::runtime_error ("weight estimation failed: check -k / -radius");
     std::printf ("weights: %zu points in %.3f s\n", result.size (), weight_time.seconds ());
-    savePoints (out, result);
+    savePoints (out, result, frame);
     std::printf ("wrote %s\n", out.c_str ());
     return 0;
   });

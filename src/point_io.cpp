@@ -10,6 +10,7 @@
 // them, the faces; OBJ, STL and legacy VTK have mesh-only readers next to them.
 
 #include "bayesmesh/point_io.h"
+#include "bayesmesh/unit_frame.h"
 
 #include <fcntl.h>
 #include <unistd.h>
@@ -192,12 +193,6 @@ std::string_view stripBom(std::string_view text)
 // ---------------------------------------------------------------------------------------------------------
 // Output
 
-// Converting an out-of-range double to float is undefined behaviour; such a value is not a usable point.
-float toFloat(double v)
-{
-  return std::abs(v) <= std::numeric_limits<float>::max() ? static_cast<float>(v) : std::numeric_limits<float>::quiet_NaN();
-}
-
 // What a reader found: the vertices, and for loadMesh also the faces (polygons of 0-based vertex indices).
 class Receiver {
  public:
@@ -209,30 +204,35 @@ class Receiver {
   virtual void face(const std::vector<std::int64_t>&) {}
 };
 
+// The finite points of a file, in double: they are moved (a .conf's alignment, the unit frame) before any
+// rounding to float. `seen` counts every point read, finite or not.
+struct Points {
+  std::vector<double> xyz;  // x y z of each finite point
+  std::uint64_t seen = 0;
+  std::size_t size() const { return xyz.size() / 3; }
+  Eigen::Vector3d point(std::size_t i) const { return {xyz[3 * i], xyz[3 * i + 1], xyz[3 * i + 2]}; }
+};
+
 class Collector : public Receiver {
  public:
-  void reserve(std::uint64_t n) override { cloud_->points.reserve(static_cast<std::size_t>(n)); }
+  void reserve(std::uint64_t n) override { points_.xyz.reserve(3 * static_cast<std::size_t>(n)); }
 
   void add(double x, double y, double z) override
   {
-    ++seen_;
-    const float fx = toFloat(x), fy = toFloat(y), fz = toFloat(z);
-    if (std::isfinite(fx) && std::isfinite(fy) && std::isfinite(fz)) cloud_->points.emplace_back(fx, fy, fz);
+    ++points_.seen;
+    if (std::isfinite(x) && std::isfinite(y) && std::isfinite(z)) points_.xyz.insert(points_.xyz.end(), {x, y, z});
   }
 
-  pcl::PointCloud<pcl::PointXYZ>::Ptr finish()
+  Points finish()
   {
-    if (seen_ == 0) fail("contains no points");
-    if (cloud_->points.empty()) fail("contains no finite points (all " + std::to_string(seen_) + " are NaN or infinite)");
-    cloud_->width = static_cast<std::uint32_t>(cloud_->points.size());
-    cloud_->height = 1;
-    cloud_->is_dense = true;
-    return cloud_;
+    if (points_.seen == 0) fail("contains no points");
+    if (points_.xyz.empty())
+      fail("contains no finite points (all " + std::to_string(points_.seen) + " are NaN or infinite)");
+    return std::move(points_);
   }
 
  private:
-  pcl::PointCloud<pcl::PointXYZ>::Ptr cloud_{new pcl::PointCloud<pcl::PointXYZ>};
-  std::uint64_t seen_ = 0;
+  Points points_;
 };
 
 // Reserving the declared count is only safe when the file is big enough to hold it.
@@ -243,16 +243,15 @@ std::uint64_t plausibleCount(std::uint64_t declared, std::size_t bytes_left, std
 
 // loadMesh's receiver. Every vertex is kept (the faces index them), so a non-finite one is an error. Faces are
 // fan-triangulated; faces of fewer than three vertices (points, lines) are skipped. Indices are checked at the
-// end, as a PLY file may store its faces before its vertices.
+// end, as a PLY file may store its faces before its vertices. Vertices are kept in double until finish.
 class MeshCollector : public Receiver {
  public:
-  void reserve(std::uint64_t n) override { mesh_.vertices.reserve(static_cast<std::size_t>(n)); }
+  void reserve(std::uint64_t n) override { vertices_.reserve(static_cast<std::size_t>(n)); }
   void add(double x, double y, double z) override
   {
-    const Eigen::Vector3f v(toFloat(x), toFloat(y), toFloat(z));
-    if (!v.allFinite())
-      fail("vertex " + std::to_string(mesh_.vertices.size()) + " is not finite (NaN, infinite or beyond float range)");
-    mesh_.vertices.push_back(v);
+    const Eigen::Vector3d v(x, y, z);
+    if (!v.allFinite()) notFinite(vertices_.size());
+    vertices_.push_back(v);
   }
   bool wantsFaces() const override { return true; }
   void reserveFaces(std::uint64_t n) override { mesh_.triangles.reserve(static_cast<std::size_t>(n)); }
@@ -265,21 +264,39 @@ class MeshCollector : public Receiver {
     for (std::size_t k = 2; k < polygon.size(); ++k)
       mesh_.triangles.push_back({static_cast<int>(polygon[0]), static_cast<int>(polygon[k - 1]), static_cast<int>(polygon[k])});
   }
-  std::size_t vertexCount() const { return mesh_.vertices.size(); }
+  std::size_t vertexCount() const { return vertices_.size(); }
 
-  TriangleMesh finish()
+  // The vertices in `frame` (null: as they are, which fails beyond float's range).
+  TriangleMesh finish(UnitFrame* frame)
   {
     if (mesh_.triangles.empty())
       fail(faces_ == 0 ? "contains no triangle (no faces)" : "contains no triangle (every face has fewer than 3 vertices)");
-    const auto n = static_cast<int>(std::min<std::size_t>(mesh_.vertices.size(), std::numeric_limits<int>::max()));
+    const auto n = static_cast<int>(std::min<std::size_t>(vertices_.size(), std::numeric_limits<int>::max()));
     for (const auto& t : mesh_.triangles)
       for (const int v : t)
         if (v >= n)
           fail("a face names vertex " + std::to_string(v) + ", but there are only " + std::to_string(n) + " vertices");
+    UnitFrame identity;
+    if (frame) {
+      Bounds bounds;
+      for (const auto& v : vertices_) bounds.add(v.x(), v.y(), v.z());
+      *frame = bounds.unitFrame();
+    }
+    const UnitFrame& f = frame ? *frame : identity;
+    mesh_.vertices.reserve(vertices_.size());
+    for (const auto& v : vertices_) {
+      mesh_.vertices.push_back(f.toUnitFloat(v));
+      if (!mesh_.vertices.back().allFinite()) notFinite(mesh_.vertices.size() - 1);
+    }
     return std::move(mesh_);
   }
 
  private:
+  [[noreturn]] static void notFinite(std::size_t v)
+  {
+    fail("vertex " + std::to_string(v) + " is not finite (NaN, infinite or beyond float range)");
+  }
+  std::vector<Eigen::Vector3d> vertices_;
   TriangleMesh mesh_;
   std::uint64_t faces_ = 0;
 };
@@ -1390,13 +1407,20 @@ std::string firstLine(const char* what)
 
 namespace {
 
-// A Stanford .conf: "bmesh FILE tx ty tz qx qy qz qw" lines, FILE relative to the .conf's folder. Each scan is
-// brought into the common frame as p' = R(q)^T p + t (checked on the dragon scans: the plain R p + t leaves
-// neighbouring scans 20 mm apart, R^T p + t within 0.5 mm). Other lines (camera, mesh) are ignored.
-pcl::PointCloud<pcl::PointXYZ>::Ptr readConf(const std::string& path, const std::string& text)
+// A Stanford .conf: "bmesh FILE tx ty tz qx qy qz qw" lines, FILE relative to the .conf's folder. Other lines
+// (camera, mesh) are ignored.
+struct ConfScan {
+  std::size_t line;
+  std::string file;  // as written
+  std::string path;  // relative to the .conf's folder
+  Eigen::Vector3d translation;
+  Eigen::Quaterniond rotation;
+};
+
+std::vector<ConfScan> parseConf(const std::string& path, const std::string& text)
 {
-  auto merged = std::make_shared<pcl::PointCloud<pcl::PointXYZ>>();
-  std::size_t line_number = 0, scans = 0;
+  std::vector<ConfScan> scans;
+  std::size_t line_number = 0;
   std::size_t begin = 0;
   while (begin < text.size()) {
     std::size_t end = text.find('\n', begin);
@@ -1410,45 +1434,126 @@ pcl::PointCloud<pcl::PointXYZ>::Ptr readConf(const std::string& path, const std:
     double t[3], q[4];
     if (!(in >> file >> t[0] >> t[1] >> t[2] >> q[0] >> q[1] >> q[2] >> q[3]))
       fail("line " + std::to_string(line_number) + ": expected 'bmesh FILE tx ty tz qx qy qz qw'");
-    const Eigen::Matrix3f rt = Eigen::Quaternionf(static_cast<float>(q[3]), static_cast<float>(q[0]),
-                                                  static_cast<float>(q[1]), static_cast<float>(q[2]))
-                                   .normalized().toRotationMatrix().transpose();
-    const Eigen::Vector3f translation(static_cast<float>(t[0]), static_cast<float>(t[1]), static_cast<float>(t[2]));
-    const auto scan = loadPoints((fs::path(path).parent_path() / file).string());
-    for (const auto& p : *scan) {
-      pcl::PointXYZ moved;
-      moved.getVector3fMap() = rt * p.getVector3fMap() + translation;
-      merged->push_back(moved);
-    }
-    ++scans;
+    const Eigen::Quaterniond rotation(q[3], q[0], q[1], q[2]);
+    if (!(rotation.norm() > 0.0) || !std::isfinite(rotation.norm()))
+      fail("line " + std::to_string(line_number) + ": the rotation (qx qy qz qw) is zero or not finite");
+    scans.push_back({line_number, file, (fs::path(path).parent_path() / file).string(), {t[0], t[1], t[2]},
+                     rotation.normalized()});
   }
-  if (scans == 0) fail("no 'bmesh' line");
+  if (scans.empty()) fail("no 'bmesh' line");
+  return scans;
+}
+
+bool isConf(const std::string& path) { return lower(extensionOf(path)) == ".conf"; }
+
+// The .conf files being read, outermost first: one that lists itself, directly or through others, would recurse
+// until the stack overflows.
+class ConfChain {
+ public:
+  static constexpr std::size_t kMaxDepth = 8;  // Stanford's files nest one level
+
+  // Enters `path` (an existing .conf) for the lifetime of the returned guard; fails on a cycle or too deep a nest.
+  struct Guard {
+    ConfChain& chain;
+    ~Guard() { chain.open_.pop_back(); }
+  };
+  Guard enter(const std::string& path, const std::string& listed_as, std::size_t line)
+  {
+    std::error_code ec;
+    fs::path id = fs::canonical(path, ec);  // through links: a link to the .conf is the .conf
+    if (ec) id = fs::absolute(path);
+    const std::string where = open_.empty() ? "" : "line " + std::to_string(line) + ": ";
+    if (std::find(open_.begin(), open_.end(), id) != open_.end())
+      fail(where + "'" + listed_as + "' is a .conf already being read (the .conf files list each other in a cycle)");
+    if (open_.size() >= kMaxDepth)
+      fail(where + "'" + listed_as + "' nests .conf files more than " + std::to_string(kMaxDepth) + " deep");
+    open_.push_back(id);
+    return Guard{*this};
+  }
+
+ private:
+  std::vector<fs::path> open_;
+};
+
+Points readPoints(const std::string& path, ConfChain& chain);
+
+// A scan's failure names the .conf's line and the scan.
+Points readScan(const ConfScan& scan, ConfChain& chain)
+{
+  try {
+    return readPoints(scan.path, chain);
+  } catch (const Failure& f) {
+    fail("line " + std::to_string(scan.line) + ": cannot read '" + scan.path + "': " + f.what());
+  }
+}
+
+// Each scan is brought into the common frame as p' = R(q)^T p + t, in double (checked on the dragon scans: the
+// plain R p + t leaves neighbouring scans 20 mm apart, R^T p + t within 0.5 mm). Points the move takes beyond
+// double's range are dropped.
+Points readConf(const std::string& path, const std::string& text, ConfChain& chain)
+{
+  Points merged;
+  for (const ConfScan& scan : parseConf(path, text)) {
+    Points points;
+    if (isConf(scan.path) && fs::is_regular_file(scan.path)) {
+      const auto guard = chain.enter(scan.path, scan.file, scan.line);  // a cycle is this .conf's error
+      points = readScan(scan, chain);
+    } else {
+      points = readScan(scan, chain);
+    }
+    const Eigen::Matrix3d rt = scan.rotation.toRotationMatrix().transpose();
+    merged.seen += points.seen;
+    merged.xyz.reserve(merged.xyz.size() + points.xyz.size());
+    for (std::size_t i = 0; i < points.size(); ++i) {
+      const Eigen::Vector3d moved = rt * points.point(i) + scan.translation;
+      if (moved.allFinite()) merged.xyz.insert(merged.xyz.end(), {moved.x(), moved.y(), moved.z()});
+    }
+  }
+  if (merged.xyz.empty())
+    fail("contains no finite points (all " + std::to_string(merged.seen) + " are moved beyond double's range)");
   return merged;
 }
 
-}  // namespace
+// The finite points of one file in double; a .conf gives its scans, aligned.
+Points readPoints(const std::string& path, ConfChain& chain)
+{
+  const std::string ext = extensionOf(path);
+  const std::string e = lower(ext);
+  if (e == ".conf") {
+    if (!fs::is_regular_file(path)) fail(fs::exists(path) ? "not a regular file" : "no such file");
+    const std::string text = readWholeFile(path);
+    return readConf(path, text, chain);
+  }
+  void (*reader)(std::string_view, Receiver&) = e == ".pcd"                   ? readPcd
+                                                : e == ".ply"                 ? readPly
+                                                : e == ".xyz" || e == ".txt" ? readXyz
+                                                : e == ".off"                 ? readOff
+                                                                              : nullptr;
+  if (!reader)
+    fail((ext.empty() ? std::string("no file extension") : "unknown extension '" + ext + "'") +
+         " (expected .pcd, .ply, .xyz, .txt, .off or .conf)");
+  const std::string data = readInputFile(path);
+  Collector out;
+  reader(data, out);
+  return out.finish();
+}
 
-pcl::PointCloud<pcl::PointXYZ>::Ptr loadPoints(const std::string& path)
+// The points of a top-level file: a .conf enters the chain itself.
+Points readTopLevel(const std::string& path)
+{
+  ConfChain chain;
+  if (isConf(path) && fs::is_regular_file(path)) {
+    const auto guard = chain.enter(path, path, 0);
+    return readPoints(path, chain);
+  }
+  return readPoints(path, chain);
+}
+
+template <typename Body>
+auto reading(const std::string& path, Body&& body)
 {
   try {
-    const std::string ext = extensionOf(path);
-    const std::string e = lower(ext);
-    if (e == ".conf") {
-      if (!fs::is_regular_file(path)) fail(fs::exists(path) ? "not a regular file" : "no such file");
-      return readConf(path, readWholeFile(path));
-    }
-    void (*reader)(std::string_view, Receiver&) = e == ".pcd"                   ? readPcd
-                                                  : e == ".ply"                 ? readPly
-                                                  : e == ".xyz" || e == ".txt" ? readXyz
-                                                  : e == ".off"                 ? readOff
-                                                                                : nullptr;
-    if (!reader)
-      fail((ext.empty() ? std::string("no file extension") : "unknown extension '" + ext + "'") +
-           " (expected .pcd, .ply, .xyz, .txt, .off or .conf)");
-    const std::string data = readInputFile(path);
-    Collector out;
-    reader(data, out);
-    return out.finish();
+    return body();
   } catch (const Failure& f) {
     throw IoError("cannot read '" + path + "': " + f.what());
   } catch (const std::bad_alloc&) {
@@ -1456,9 +1561,66 @@ pcl::PointCloud<pcl::PointXYZ>::Ptr loadPoints(const std::string& path)
   }
 }
 
-TriangleMesh loadMesh(const std::string& path)
+pcl::PointCloud<pcl::PointXYZ>::Ptr finishCloud(pcl::PointCloud<pcl::PointXYZ>::Ptr cloud)
 {
+  cloud->width = static_cast<std::uint32_t>(cloud->points.size());
+  cloud->height = 1;
+  cloud->is_dense = true;
+  return cloud;
+}
+
+}  // namespace
+
+pcl::PointCloud<pcl::PointXYZ>::Ptr loadPoints(const std::string& path)
+{
+  return reading(path, [&] {
+    const Points points = readTopLevel(path);
+    auto cloud = std::make_shared<pcl::PointCloud<pcl::PointXYZ>>();
+    cloud->points.reserve(points.size());
+    for (std::size_t i = 0; i < points.size(); ++i) {
+      const pcl::PointXYZ p(toFloat(points.xyz[3 * i]), toFloat(points.xyz[3 * i + 1]), toFloat(points.xyz[3 * i + 2]));
+      if (std::isfinite(p.x) && std::isfinite(p.y) && std::isfinite(p.z)) cloud->points.push_back(p);
+    }
+    if (cloud->points.empty())
+      fail("contains no finite points (all " + std::to_string(points.seen) + " are NaN, infinite or beyond float range)");
+    return finishCloud(cloud);
+  });
+}
+
+pcl::PointCloud<pcl::PointXYZ>::Ptr loadPoints(const std::vector<std::string>& paths, UnitFrame& frame)
+{
+  if (paths.empty()) throw IoError("no input file");
+  Points all;
+  for (const std::string& path : paths) {
+    Points points = reading(path, [&] { return readTopLevel(path); });
+    if (all.xyz.empty())
+      all = std::move(points);
+    else
+      all.xyz.insert(all.xyz.end(), points.xyz.begin(), points.xyz.end());
+  }
+  Bounds bounds;
+  for (std::size_t i = 0; i < all.size(); ++i) bounds.add(all.xyz[3 * i], all.xyz[3 * i + 1], all.xyz[3 * i + 2]);
   try {
+    frame = bounds.unitFrame();
+  } catch (const std::range_error& e) {
+    throw IoError((paths.size() == 1 ? "cannot read '" + paths.front() + "': " : std::string("cannot merge the inputs: ")) +
+                  e.what());
+  }
+  auto cloud = std::make_shared<pcl::PointCloud<pcl::PointXYZ>>();
+  cloud->points.reserve(all.size());
+  for (std::size_t i = 0; i < all.size(); ++i) {
+    pcl::PointXYZ p;
+    p.getVector3fMap() = frame.toUnitFloat(all.point(i));
+    cloud->points.push_back(p);
+  }
+  return finishCloud(cloud);
+}
+
+namespace {
+
+TriangleMesh readMesh(const std::string& path, UnitFrame* frame)
+{
+  return reading(path, [&] {
     const std::string ext = extensionOf(path);
     const std::string e = lower(ext);
     if (e != ".ply" && e != ".obj" && e != ".off" && e != ".stl" && e != ".vtk")
@@ -1471,13 +1633,19 @@ TriangleMesh loadMesh(const std::string& path)
     else if (e == ".obj") readObj(data, out);
     else if (e == ".stl") readStl(data, out);
     else readVtk(data, out);
-    return out.finish();
-  } catch (const Failure& f) {
-    throw IoError("cannot read '" + path + "': " + f.what());
-  } catch (const std::bad_alloc&) {
-    throw IoError("cannot read '" + path + "': out of memory");
-  }
+    try {
+      return out.finish(frame);
+    } catch (const std::range_error& r) {
+      fail(r.what());
+    }
+  });
 }
+
+}  // namespace
+
+TriangleMesh loadMesh(const std::string& path) { return readMesh(path, nullptr); }
+
+TriangleMesh loadMesh(const std::string& path, UnitFrame& frame) { return readMesh(path, &frame); }
 
 bool hasFaces(const std::string& path)
 {
@@ -1510,18 +1678,108 @@ void checkWritable(const std::string& path, const std::vector<std::string>& allo
   }
 }
 
+void checkCoordinates(const std::string& path, const UnitFrame& frame)
+{
+  if (lower(extensionOf(path)) == ".stl" && !frame.floatKeepsDetail())
+    throw IoError("cannot write '" + path + "': STL holds float coordinates, which lose this mesh's detail so far from "
+                  "the origin or at this scale (write .ply, .obj or .vtk)");
+}
+
+namespace {
+
+// The blob's indexing must hold before its rows are read or written.
+void checkBlob(const pcl::PCLPointCloud2& cloud)
+{
+  const std::size_t n = static_cast<std::size_t>(cloud.width) * cloud.height;
+  if (n == 0) fail("the cloud is empty");
+  if (cloud.point_step == 0 || cloud.data.size() != n * cloud.point_step)
+    fail("inconsistent cloud (data size is not width x height x point_step)");
+  for (const pcl::PCLPointField& f : cloud.fields)
+    if (f.offset + static_cast<std::size_t>(pcl::getFieldSize(f.datatype)) * f.count > cloud.point_step)
+      fail("inconsistent cloud (field '" + f.name + "' exceeds point_step)");
+}
+
+// The blob with x, y, z moved out of `frame`: float where float keeps the detail, else double; the other fields
+// as they are, packed after them.
+pcl::PCLPointCloud2 outOfFrame(const pcl::PCLPointCloud2& cloud, const UnitFrame& frame)
+{
+  const pcl::PCLPointField* axes[3] = {nullptr, nullptr, nullptr};
+  for (const pcl::PCLPointField& f : cloud.fields)
+    for (int a = 0; a < 3; ++a)
+      if (f.name == std::string(1, "xyz"[a]) && f.datatype == pcl::PCLPointField::FLOAT32 && f.count == 1) axes[a] = &f;
+  if (!axes[0] || !axes[1] || !axes[2]) fail("the cloud has no float x, y, z fields");
+  const bool in_double = !frame.floatKeepsDetail();
+  const std::uint32_t axis_size = in_double ? 8 : 4;
+  pcl::PCLPointCloud2 out;
+  out.header = cloud.header;
+  out.width = cloud.width;
+  out.height = cloud.height;
+  out.is_bigendian = cloud.is_bigendian;
+  out.is_dense = cloud.is_dense;
+  std::vector<const pcl::PCLPointField*> others;
+  for (int a = 0; a < 3; ++a) {
+    pcl::PCLPointField f = *axes[a];
+    f.offset = a * axis_size;
+    f.datatype = in_double ? pcl::PCLPointField::FLOAT64 : pcl::PCLPointField::FLOAT32;
+    out.fields.push_back(f);
+  }
+  std::uint32_t step = 3 * axis_size;
+  for (const pcl::PCLPointField& f : cloud.fields)
+    if (&f != axes[0] && &f != axes[1] && &f != axes[2] && f.name != "_") {
+      others.push_back(&f);
+      pcl::PCLPointField g = f;
+      g.offset = step;
+      out.fields.push_back(g);
+      step += static_cast<std::uint32_t>(pcl::getFieldSize(f.datatype)) * f.count;
+    }
+  out.point_step = step;
+  out.row_step = step * out.width;
+  const std::size_t n = static_cast<std::size_t>(cloud.width) * cloud.height;
+  out.data.resize(n * step);
+  for (std::size_t i = 0; i < n; ++i) {
+    const std::uint8_t* row = cloud.data.data() + i * cloud.point_step;
+    std::uint8_t* to = out.data.data() + i * step;
+    Eigen::Vector3f u;
+    for (int a = 0; a < 3; ++a) std::memcpy(&u[a], row + axes[a]->offset, sizeof(float));
+    const Eigen::Vector3d p = frame.fromUnit(u);
+    for (int a = 0; a < 3; ++a) {
+      if (in_double) {
+        std::memcpy(to + 8 * a, &p[a], sizeof(double));
+      } else {
+        const float v = toFloat(p[a]);
+        std::memcpy(to + 4 * a, &v, sizeof(float));
+      }
+    }
+    for (std::size_t k = 0; k < others.size(); ++k)
+      std::memcpy(to + out.fields[3 + k].offset, row + others[k]->offset,
+                  static_cast<std::size_t>(pcl::getFieldSize(others[k]->datatype)) * others[k]->count);
+  }
+  return out;
+}
+
+}  // namespace
+
+void savePoints(const std::string& path, const pcl::PCLPointCloud2& cloud, const UnitFrame& frame)
+{
+  if (frame.isIdentity()) return savePoints(path, cloud);
+  pcl::PCLPointCloud2 moved;
+  try {
+    checkTarget(path, {".pcd", ".ply"});
+    checkBlob(cloud);
+    moved = outOfFrame(cloud, frame);
+  } catch (const Failure& f) {
+    throw IoError("cannot write '" + path + "': " + f.what());
+  } catch (const std::bad_alloc&) {
+    throw IoError("cannot write '" + path + "': out of memory");
+  }
+  savePoints(path, moved);
+}
+
 void savePoints(const std::string& path, const pcl::PCLPointCloud2& cloud)
 {
   try {
     checkTarget(path, {".pcd", ".ply"});
-    const std::size_t n = static_cast<std::size_t>(cloud.width) * cloud.height;
-    if (n == 0) fail("the cloud is empty");
-    // PCL's writers index the data by these numbers; an inconsistent blob would write garbage.
-    if (cloud.point_step == 0 || cloud.data.size() != n * cloud.point_step)
-      fail("inconsistent cloud (data size is not width x height x point_step)");
-    for (const pcl::PCLPointField& f : cloud.fields)
-      if (f.offset + static_cast<std::size_t>(pcl::getFieldSize(f.datatype)) * f.count > cloud.point_step)
-        fail("inconsistent cloud (field '" + f.name + "' exceeds point_step)");
+    checkBlob(cloud);  // PCL's writers index the data by its numbers: an inconsistent blob would write garbage
 
     TempFile tmp(path);
     if (lower(extensionOf(path)) == ".pcd") {
@@ -1580,11 +1838,26 @@ std::string number(float v)
   return buffer;
 }
 
+std::string number(double v)
+{
+  char buffer[32];
+  std::snprintf(buffer, sizeof buffer, "%.17g", v);
+  return buffer;
+}
+
 }  // namespace
 
 void saveMesh(const std::string& path, const std::vector<Eigen::Vector3f>& vertices,
               const std::vector<Eigen::Vector3f>& normals, const std::vector<std::array<int, 3>>& triangles)
 {
+  saveMesh(path, vertices, normals, triangles, UnitFrame());
+}
+
+void saveMesh(const std::string& path, const std::vector<Eigen::Vector3f>& vertices,
+              const std::vector<Eigen::Vector3f>& normals, const std::vector<std::array<int, 3>>& triangles,
+              const UnitFrame& frame)
+{
+  checkCoordinates(path, frame);
   try {
     checkTarget(path, {".ply", ".obj", ".stl", ".vtk"});
     if (triangles.empty()) fail("the mesh has no triangle");
@@ -1592,18 +1865,35 @@ void saveMesh(const std::string& path, const std::vector<Eigen::Vector3f>& verti
     for (const auto& t : triangles)
       for (const int v : t)
         if (v < 0 || static_cast<std::size_t>(v) >= vertices.size()) fail("a triangle names a vertex that is not there");
+    // Far from the origin the vertices are written in double, so that the offset costs no detail.
+    const bool in_double = !frame.floatKeepsDetail();
+    std::vector<Eigen::Vector3f> single;  // the vertices in float, out of the frame
+    if (!in_double) {
+      single.reserve(vertices.size());
+      for (const auto& v : vertices) single.push_back(frame.isIdentity() ? v : frame.fromUnitFloat(v));
+    }
+    const auto text = [&](std::size_t v) {
+      if (!in_double) return number(single[v].x()) + " " + number(single[v].y()) + " " + number(single[v].z());
+      const Eigen::Vector3d p = frame.fromUnit(vertices[v]);
+      return number(p.x()) + " " + number(p.y()) + " " + number(p.z());
+    };
     const std::string ext = lower(extensionOf(path));
     TempFile tmp(path);
     Output out(tmp.path());
     if (ext == ".ply") {
+      const std::string type = in_double ? "double" : "float";
       out.text("ply\nformat binary_little_endian 1.0\ncomment written by bayesmesh\nelement vertex " +
-               std::to_string(vertices.size()) +
-               "\nproperty float x\nproperty float y\nproperty float z\nproperty float nx\nproperty float ny\n"
-               "property float nz\nelement face " + std::to_string(triangles.size()) +
-               "\nproperty list uchar int vertex_indices\nend_header\n");
+               std::to_string(vertices.size()) + "\nproperty " + type + " x\nproperty " + type + " y\nproperty " +
+               type + " z\nproperty float nx\nproperty float ny\nproperty float nz\nelement face " +
+               std::to_string(triangles.size()) + "\nproperty list uchar int vertex_indices\nend_header\n");
       if (!hostIsLittleEndian()) fail("big-endian hosts are not supported");
       for (std::size_t v = 0; v < vertices.size(); ++v) {
-        out.bytes(vertices[v].data(), 3 * sizeof(float));
+        if (in_double) {
+          const Eigen::Vector3d p = frame.fromUnit(vertices[v]);
+          out.bytes(p.data(), 3 * sizeof(double));
+        } else {
+          out.bytes(single[v].data(), 3 * sizeof(float));
+        }
         out.bytes(normals[v].data(), 3 * sizeof(float));
       }
       for (const auto& t : triangles) {
@@ -1613,28 +1903,28 @@ void saveMesh(const std::string& path, const std::vector<Eigen::Vector3f>& verti
     } else if (ext == ".obj") {
       out.text("# written by bayesmesh\n");
       for (std::size_t v = 0; v < vertices.size(); ++v)
-        out.text("v " + number(vertices[v].x()) + " " + number(vertices[v].y()) + " " + number(vertices[v].z()) + "\nvn " +
-                 number(normals[v].x()) + " " + number(normals[v].y()) + " " + number(normals[v].z()) + "\n");
+        out.text("v " + text(v) + "\nvn " + number(normals[v].x()) + " " + number(normals[v].y()) + " " +
+                 number(normals[v].z()) + "\n");
       for (const auto& t : triangles) {
         std::string line = "f";
         for (const int v : t) line += " " + std::to_string(v + 1) + "//" + std::to_string(v + 1);
         out.text(line + "\n");
       }
-    } else if (ext == ".stl") {
+    } else if (ext == ".stl") {  // float only: checkCoordinates refused a frame float cannot hold
       if (!hostIsLittleEndian()) fail("big-endian hosts are not supported");
       char header[80] = "binary STL written by bayesmesh";
       out.bytes(header, sizeof header);
       out.value<std::uint32_t>(static_cast<std::uint32_t>(triangles.size()));
       for (const auto& t : triangles) {
-        const Eigen::Vector3f n = (vertices[t[1]] - vertices[t[0]]).cross(vertices[t[2]] - vertices[t[0]]).normalized();
+        const Eigen::Vector3f n = (single[t[1]] - single[t[0]]).cross(single[t[2]] - single[t[0]]).normalized();
         out.bytes(n.data(), 3 * sizeof(float));
-        for (const int v : t) out.bytes(vertices[v].data(), 3 * sizeof(float));
+        for (const int v : t) out.bytes(single[v].data(), 3 * sizeof(float));
         out.value<std::uint16_t>(0);
       }
     } else {  // .vtk, legacy ASCII polydata
       out.text("# vtk DataFile Version 3.0\nwritten by bayesmesh\nASCII\nDATASET POLYDATA\nPOINTS " +
-               std::to_string(vertices.size()) + " float\n");
-      for (const auto& v : vertices) out.text(number(v.x()) + " " + number(v.y()) + " " + number(v.z()) + "\n");
+               std::to_string(vertices.size()) + (in_double ? " double\n" : " float\n"));
+      for (std::size_t v = 0; v < vertices.size(); ++v) out.text(text(v) + "\n");
       out.text("POLYGONS " + std::to_string(triangles.size()) + " " + std::to_string(4 * triangles.size()) + "\n");
       for (const auto& t : triangles)
         out.text("3 " + std::to_string(t[0]) + " " + std::to_string(t[1]) + " " + std::to_string(t[2]) + "\n");

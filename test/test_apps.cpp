@@ -4,12 +4,16 @@
 
 #include <bayesmesh/point_io.h>
 
+#include <synthetic_shapes.h>
+
 #include <vtkImageData.h>
 #include <vtkNew.h>
 #include <vtkPNGReader.h>
 
 #include <sys/wait.h>
+#include <unistd.h>
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <cstdio>
@@ -343,4 +347,127 @@ TEST_F (Apps, CompareRunsEveryMethodOnASyntheticShape)
                                                  " -methods bayesmesh");
   EXPECT_EQ (g.code, 0) << g.output;
   EXPECT_NE (g.output.find ("completeness"), std::string::npos) << g.output;
+}
+
+// ------------------------------------------------------------------------------------------------ issue 13
+
+namespace {
+
+std::string readFile (const std::string &path)
+{
+  std::ifstream in (path, std::ios::binary);
+  return std::string ((std::istreambuf_iterator<char> (in)), std::istreambuf_iterator<char> ());
+}
+
+}  // namespace
+
+// Row 4: -save_stages writes the same bytes on every run (the kept and removed clouds held uninitialised
+// weights).
+TEST_F (Apps, SavedStagesAreTheSameOnEveryRun)
+{
+  const std::string in = grid ("in.xyz");
+  std::string first[4];
+  const char *names[] = {"1_filter_kept.pcd", "1_filter_removed.pcd", "2_weights.pcd", "3_shrunk.pcd"};
+  for (int run_number = 0; run_number < 2; ++run_number)
+  {
+    const std::string stages = path ("stages" + std::to_string (run_number));
+    const Result r = run ("bayesmesh_reconstruct", in + " " + path ("mesh.ply") + " -save_stages " + stages);
+    ASSERT_EQ (r.code, 0) << r.output;
+    for (int s = 0; s < 4; ++s)
+    {
+      const fs::path file = fs::path (stages) / names[s];
+      if (!fs::exists (file))
+        continue;  // a grid without outliers has no removed points
+      if (run_number == 0)
+        first[s] = readFile (file.string ());
+      else
+        EXPECT_EQ (readFile (file.string ()), first[s]) << names[s];
+    }
+  }
+  EXPECT_FALSE (first[0].empty ());
+}
+
+// Rows 11 and 1, must-show 2: the tests' box (0.5 % noise, 5 % outliers) moved to georeferenced coordinates
+// (5e5, 5e6, 100), and scaled by 1e-6 and by 1e6, written as text in double: the mesh is the one at the origin
+// moved the same way (at (5e5, 5e6, 100) float alone keeps ~0.5 m and no triangle could be made).
+TEST_F (Apps, GeoreferencedAndScaledScansGiveTheMeshOfTheOrigin)
+{
+  using bayesmesh::test::Shape;
+  const auto box = bayesmesh::test::sampleNoisy (Shape::Box, 100000, 3);
+  struct Case
+  {
+    const char *name;
+    double scale;
+    Eigen::Vector3d offset;
+  };
+  const Case cases[] = {{"origin", 1.0, Eigen::Vector3d::Zero ()},
+                        {"utm", 1.0, Eigen::Vector3d (5e5, 5e6, 100.0)},
+                        {"micro", 1e-6, Eigen::Vector3d::Zero ()},
+                        {"mega", 1e6, Eigen::Vector3d::Zero ()}};
+  std::vector<std::vector<Eigen::Vector3d>> vertices;
+  std::vector<std::vector<std::array<int, 3>>> triangles;
+  for (const Case &c : cases)
+  {
+    std::string text;
+    char line[96];
+    for (const auto &p : *box.cloud)
+    {
+      const Eigen::Vector3d q = c.scale * p.getVector3fMap ().cast<double> () + c.offset;
+      std::snprintf (line, sizeof line, "%.17g %.17g %.17g\n", q.x (), q.y (), q.z ());
+      text += line;
+    }
+    const std::string out = path (std::string (c.name) + ".ply");
+    const Result r = run ("bayesmesh_reconstruct", write (std::string (c.name) + ".xyz", text) + " " + out);
+    ASSERT_EQ (r.code, 0) << c.name << "\n" << r.output;
+    EXPECT_NE (r.output.find (" 0 boundary edges"), std::string::npos) << c.name << ": closed\n" << r.output;
+    const bool far = c.offset.norm () > 0.0;
+    EXPECT_EQ (readFile (out).find ("property double x") != std::string::npos, far) << c.name;
+    bayesmesh::UnitFrame frame;
+    const bayesmesh::TriangleMesh mesh = bayesmesh::loadMesh (out, frame);
+    vertices.emplace_back ();
+    for (const auto &v : mesh.vertices)
+      vertices.back ().push_back (frame.fromUnit (v));
+    triangles.push_back (mesh.triangles);
+  }
+  const double diagonal = bayesmesh::test::diagonal (Shape::Box);
+  for (std::size_t k = 1; k < std::size (cases); ++k)
+  {
+    ASSERT_EQ (triangles[k].size (), triangles[0].size ()) << cases[k].name;
+    ASSERT_EQ (vertices[k].size (), vertices[0].size ()) << cases[k].name;
+    EXPECT_EQ (triangles[k], triangles[0]) << cases[k].name;
+    double worst = 0.0;
+    for (std::size_t v = 0; v < vertices[0].size (); ++v)
+      worst = std::max (worst, (vertices[k][v] - (cases[k].scale * vertices[0][v] + cases[k].offset)).norm ());
+    EXPECT_LE (worst, 1e-4 * cases[k].scale * diagonal) << cases[k].name;
+    std::printf ("%s: %zu triangles, worst vertex %.3g of the diagonal from the origin's moved\n", cases[k].name,
+                 triangles[k].size (), worst / (cases[k].scale * diagonal));
+  }
+}
+
+// Rows 1, 3 and 9 through the apps: a sphere at 1e30, near FLT_MAX, and 3,000 points at 1e-30.
+TEST_F (Apps, ExtremeScalesAreHandled)
+{
+  using bayesmesh::test::Shape;
+  const auto sphere = bayesmesh::test::sampleNoisy (Shape::Sphere, 20000, 2);
+  const auto writeScaled = [&] (const std::string &name, double scale, std::size_t count) {
+    std::string text;
+    char line[96];
+    for (std::size_t i = 0; i < std::min (count, sphere.cloud->size ()); ++i)
+    {
+      const Eigen::Vector3d q = scale * (*sphere.cloud)[i].getVector3fMap ().cast<double> ();
+      std::snprintf (line, sizeof line, "%.17g %.17g %.17g\n", q.x (), q.y (), q.z ());
+      text += line;
+    }
+    return write (name, text);
+  };
+  for (const double scale : {1e30, 2.5e38})
+  {
+    const Result r = run ("bayesmesh_reconstruct", writeScaled ("big.xyz", scale, 20000) + " " + path ("big.ply"));
+    EXPECT_EQ (r.code, 0) << scale << "\n" << r.output;
+    EXPECT_NE (r.output.find (" 0 boundary edges"), std::string::npos) << scale << "\n" << r.output;
+  }
+  const Result w = run ("bayesmesh_weights", writeScaled ("tiny.xyz", 1e-30, 3000) + " " + path ("tiny.pcd"));
+  EXPECT_EQ (w.code, 0) << w.output;
+  const Result m = run ("bayesmesh_mesh", path ("tiny.pcd") + " " + path ("tiny.obj"));
+  EXPECT_EQ (m.code, 0) << m.output;
 }

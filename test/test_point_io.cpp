@@ -8,6 +8,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <limits>
 #include <random>
 #include <sstream>
@@ -699,6 +700,156 @@ TEST_F(PointIo, EveryBadMeshThrowsIoErrorNamingTheFile)
                                        "property float z\nelement face 1\nproperty list uchar int vertex_indices\n"
                                        "end_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1.5 2\n"),
                   "line 13");
+}
+
+// ------------------------------------------------------------------------------------------------ issue 13
+
+// Row 2: a .conf that lists itself, two that list each other (also through a link), and a runaway nest: a
+// one-line error, not a stack overflow.
+TEST_F(PointIo, ConfCyclesAndDeepNestsAreErrors)
+{
+  write("scan.xyz", "0 0 0\n1 0 0\n0 1 0\n");
+  const std::string self = write("self.conf", "bmesh scan.xyz 0 0 0 0 0 0 1\nbmesh self.conf 0 0 0 0 0 0 1\n");
+  expectLoadError(self, "cycle");
+  const std::string a = write("a.conf", "bmesh b.conf 0 0 0 0 0 0 1\n");
+  write("b.conf", "bmesh scan.xyz 0 0 0 0 0 0 1\nbmesh a.conf 1 0 0 0 0 0 1\n");
+  expectLoadError(a, "cycle");
+  fs::create_symlink(path("c.conf"), path("link.conf"));
+  const std::string c = write("c.conf", "bmesh link.conf 0 0 0 0 0 0 1\n");
+  expectLoadError(c, "cycle");
+
+  for (int i = 0; i < 12; ++i)
+    write("nest" + std::to_string(i) + ".conf", "bmesh nest" + std::to_string(i + 1) + ".conf 0 0 0 0 0 0 1\n");
+  write("nest12.conf", "bmesh scan.xyz 0 0 0 0 0 0 1\n");
+  expectLoadError(path("nest0.conf"), "deep");
+  EXPECT_EQ(loadPoints(path("nest5.conf"))->size(), 3u);  // seven levels are fine
+
+  // A .conf listed twice, side by side, is no cycle.
+  write("twice.conf", "bmesh nest12.conf 0 0 0 0 0 0 1\nbmesh nest12.conf 5 0 0 0 0 0 1\n");
+  EXPECT_EQ(loadPoints(path("twice.conf"))->size(), 6u);
+  UnitFrame frame;
+  EXPECT_THROW(loadPoints({self}, frame), IoError);
+}
+
+// Row 5: a scan moved beyond float's range by its .conf line gives no points, never non-finite ones.
+TEST_F(PointIo, ConfMovesInDoubleAndDropsWhatLeavesTheRange)
+{
+  write("near.xyz", "0 0 0\n1 0 0\n0 1 0\n");
+  write("far.xyz", "0 0 0\n2 0 0\n");
+  const std::string conf = write("scans.conf", "bmesh near.xyz 0.5 0 0 0 0 0 1\nbmesh far.xyz 1e39 0 0 0 0 0 1\n");
+  const auto c = loadPoints(conf);
+  ASSERT_EQ(c->size(), 3u);
+  for (const auto& p : *c) EXPECT_TRUE(p.getVector3fMap().allFinite());
+  EXPECT_EQ((*c)[1].getVector3fMap(), Eigen::Vector3f(1.5f, 0, 0));
+  expectLoadError(write("gone.conf", "bmesh far.xyz 1e39 0 0 0 0 0 1\n"), "no finite points");
+  expectLoadError(write("zero.conf", "bmesh near.xyz 0 0 0 0 0 0 0\n"), "rotation");
+
+  // In double the far scan is kept; the unit frame holds all five points, finite.
+  UnitFrame frame;
+  const auto unit = loadPoints({conf}, frame);
+  ASSERT_EQ(unit->size(), 5u);
+  for (const auto& p : *unit) EXPECT_TRUE(p.getVector3fMap().allFinite());
+  EXPECT_NEAR(frame.fromUnit((*unit)[4].getVector3fMap()).x() / 1e39, 1.0, 1e-6);
+
+  // The translation applies in double: a scan at 5e6 keeps its millimetres.
+  write("mm.xyz", "0.001 0 0\n0.002 0 0\n0.003 0.001 0\n");
+  const auto geo = loadPoints({write("geo.conf", "bmesh mm.xyz 5000000 0 0 0 0 0 1\n")}, frame);
+  ASSERT_EQ(geo->size(), 3u);
+  EXPECT_NEAR(frame.fromUnit((*geo)[0].getVector3fMap()).x() - 5e6, 0.001, 1e-9);
+  EXPECT_NEAR(frame.fromUnit((*geo)[2].getVector3fMap()).x() - 5e6, 0.003, 1e-9);
+}
+
+// Rows 11 and 3: coordinates are read in double and moved to the unit frame before the cast, and written back
+// in double where float would lose them (PLY double properties, 17 digits in OBJ and VTK).
+TEST_F(PointIo, FarFromTheOriginCoordinatesKeepTheirDetail)
+{
+  const Eigen::Vector3d offset(500000.0, 5000000.0, 100.0);
+  std::string text;
+  const std::vector<Eigen::Vector3d> local = {{0.0, 0.0, 0.0}, {0.001, 0.0, 0.0}, {0.0, 0.002, 0.0}, {0.25, 0.5, 1.0}};
+  for (const auto& p : local) {
+    char line[128];
+    std::snprintf(line, sizeof line, "%.17g %.17g %.17g\n", p.x() + offset.x(), p.y() + offset.y(), p.z() + offset.z());
+    text += line;
+  }
+  UnitFrame frame;
+  const auto unit = loadPoints({write("geo.xyz", text)}, frame);
+  ASSERT_EQ(unit->size(), 4u);
+  EXPECT_FALSE(frame.floatKeepsDetail());
+  for (std::size_t i = 0; i < local.size(); ++i) {
+    EXPECT_LE((*unit)[i].getVector3fMap().cwiseAbs().maxCoeff(), 1.5f);
+    EXPECT_NEAR((frame.fromUnit((*unit)[i].getVector3fMap()) - offset - local[i]).norm(), 0.0, 1e-7) << i;
+  }
+  // In float (the plain loadPoints) the millimetres are gone: this is what the unit frame is for.
+  const auto absolute = loadPoints(path("geo.xyz"));
+  EXPECT_EQ((*absolute)[0].x, (*absolute)[1].x);
+
+  // Clouds: PLY and PCD write double x, y, z; read back to the same unit frame.
+  for (const std::string ext : {".ply", ".pcd"}) {
+    const std::string file = path("geo_cloud" + ext);
+    savePoints(file, *unit, frame);
+    UnitFrame back_frame;
+    const auto back = loadPoints({file}, back_frame);
+    ASSERT_EQ(back->size(), 4u) << ext;
+    for (std::size_t i = 0; i < local.size(); ++i)
+      EXPECT_NEAR((back_frame.fromUnit((*back)[i].getVector3fMap()) - offset - local[i]).norm(), 0.0, 1e-7) << ext;
+  }
+  std::ifstream ply(path("geo_cloud.ply"));
+  const std::string ply_text((std::istreambuf_iterator<char>(ply)), std::istreambuf_iterator<char>());
+  EXPECT_NE(ply_text.find("property double x"), std::string::npos);
+
+  // Meshes: in every format that can hold double; STL cannot and is refused before any work.
+  const std::vector<std::array<int, 3>> triangles = {{0, 1, 2}, {0, 2, 3}, {0, 3, 1}, {1, 3, 2}};
+  std::vector<Eigen::Vector3f> vertices, normals(4, Eigen::Vector3f(0, 0, 1));
+  for (const auto& p : *unit) vertices.push_back(p.getVector3fMap());
+  for (const std::string ext : {".ply", ".obj", ".vtk"}) {
+    const std::string file = path("geo_mesh" + ext);
+    saveMesh(file, vertices, normals, triangles, frame);
+    UnitFrame back_frame;
+    const TriangleMesh back = loadMesh(file, back_frame);
+    ASSERT_EQ(back.vertices.size(), 4u) << ext;
+    EXPECT_EQ(back.triangles, triangles) << ext;
+    for (std::size_t i = 0; i < local.size(); ++i)
+      EXPECT_NEAR((back_frame.fromUnit(back.vertices[i]) - offset - local[i]).norm(), 0.0, 1e-7) << ext << " " << i;
+  }
+  EXPECT_THROW(checkCoordinates(path("geo.stl"), frame), IoError);
+  EXPECT_THROW(saveMesh(path("geo.stl"), vertices, normals, triangles, frame), IoError);
+  EXPECT_FALSE(fs::exists(path("geo.stl")));
+  EXPECT_NO_THROW(checkCoordinates(path("geo.stl"), UnitFrame()));
+
+  // Near the origin: float files, the values within float's rounding (through the unit frame and back).
+  UnitFrame near;
+  const auto small = loadPoints({write("small.xyz", "0.1 0.2 0.3\n-1.5 2 1\n3 -4 5\n")}, near);
+  EXPECT_TRUE(near.floatKeepsDetail());
+  savePoints(path("small.ply"), *small, near);
+  std::ifstream small_ply(path("small.ply"));
+  const std::string small_text((std::istreambuf_iterator<char>(small_ply)), std::istreambuf_iterator<char>());
+  EXPECT_NE(small_text.find("property float x"), std::string::npos);
+  const auto small_back = loadPoints(path("small.ply"));
+  const Eigen::Vector3f expected[] = {{0.1f, 0.2f, 0.3f}, {-1.5f, 2, 1}, {3, -4, 5}};
+  for (int i = 0; i < 3; ++i)
+    EXPECT_LE(((*small_back)[i].getVector3fMap() - expected[i]).norm(), 1e-6f) << i;
+
+  // A cloud whose extent overflows double cannot be normalised.
+  try {
+    loadPoints({write("huge.xyz", "-1.7e308 0 0\n1.7e308 0 0\n")}, frame);
+    ADD_FAILURE();
+  } catch (const IoError& e) {
+    EXPECT_NE(std::string(e.what()).find("range of double"), std::string::npos) << e.what();
+  }
+}
+
+// Several files merge in one unit frame, in order.
+TEST_F(PointIo, FilesMergeInOneUnitFrame)
+{
+  const std::string a = write("a.xyz", "1000000 0 0\n1000000.5 0 0\n");
+  const std::string b = write("b.xyz", "1000001 0 0\n");
+  UnitFrame frame;
+  const auto c = loadPoints({a, b}, frame);
+  ASSERT_EQ(c->size(), 3u);
+  EXPECT_DOUBLE_EQ(frame.fromUnit((*c)[1].getVector3fMap()).x(), 1000000.5);
+  EXPECT_DOUBLE_EQ(frame.fromUnit((*c)[2].getVector3fMap()).x(), 1000001.0);
+  EXPECT_THROW(loadPoints({a, path("missing.xyz")}, frame), IoError);
+  EXPECT_THROW(loadPoints(std::vector<std::string>{}, frame), IoError);
 }
 
 }  // namespace
