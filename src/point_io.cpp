@@ -377,11 +377,14 @@ void readOff(std::string_view text, Receiver& out)
         fail("line " + std::to_string(lines.lineNumber()) + ": expected a vertex (x y z), got '" + printable(line) + "'");
     out.add(v[0], v[1], v[2]);
   }
-  if (!out.wantsFaces()) return;
-
-  // Faces: "n i_1 ... i_n", 0-based, optionally followed by a colour.
+  // Faces: "n i_1 ... i_n", 0-based, optionally followed by a colour. Read for a cloud too, so that loadPoints
+  // and loadMesh take the same files (a truncated or malformed face is an error to both).
   std::uint64_t num_faces = 0;
-  if (counts.size() < 2 || !parseCount(counts[1], num_faces)) fail("OFF file has no face count");
+  if (counts.size() < 2) {
+    if (out.wantsFaces()) fail("OFF file has no face count");
+  } else if (!parseCount(counts[1], num_faces)) {
+    fail("line " + std::to_string(lines.lineNumber()) + ": expected the vertex and face counts, got '" + printable(line) + "'");
+  }
   out.reserveFaces(plausibleCount(num_faces, static_cast<std::size_t>(text.data() + text.size() - lines.position()), 6));
   std::vector<std::int64_t> polygon;
   for (std::uint64_t i = 0; i < num_faces; ++i) {
@@ -570,7 +573,6 @@ struct PlyLayout {
   std::vector<int> slots;          // per vertex property: 0/1/2 if it is x/y/z, -1 otherwise
   std::size_t face = kNone;
   std::size_t face_list = kNone;   // the face element's vertex_indices (or vertex_index) property
-  std::size_t last() const { return face == kNone ? vertex : std::max(vertex, face); }
 };
 
 PlyLayout plyLayout(const PlyHeader& h, bool faces)
@@ -584,15 +586,19 @@ PlyLayout plyLayout(const PlyHeader& h, bool faces)
   l.vertex = find("vertex");
   if (l.vertex == PlyLayout::kNone) fail("PLY file has no vertex element");
   l.slots = plyXyzSlots(h.elements[l.vertex]);
-  if (faces) {
-    l.face = find("face");
-    if (l.face == PlyLayout::kNone) fail("contains no triangle (PLY file has no face element)");
-    if (h.elements[l.face].count == 0) fail("contains no triangle (the face element is empty)");
+  // The faces are parsed for a cloud too (one rule for both readers); only a mesh requires them.
+  l.face = find("face");
+  if (l.face != PlyLayout::kNone) {
     const auto& props = h.elements[l.face].properties;
     for (std::size_t k = 0; k < props.size() && l.face_list == PlyLayout::kNone; ++k)
       if (props[k].is_list && (props[k].name == "vertex_indices" || props[k].name == "vertex_index")) l.face_list = k;
+  }
+  if (faces) {
+    if (l.face == PlyLayout::kNone) fail("contains no triangle (PLY file has no face element)");
+    if (h.elements[l.face].count == 0) fail("contains no triangle (the face element is empty)");
     if (l.face_list == PlyLayout::kNone) fail("PLY face element has no 'vertex_indices' list");
   }
+  if (l.face_list == PlyLayout::kNone) l.face = PlyLayout::kNone;  // walked like any other element
   return l;
 }
 
@@ -609,7 +615,7 @@ void readPlyAscii(std::string_view text, const PlyHeader& h, const PlyLayout& la
   LineReader lines(text.substr(h.data_offset), h.lines + 1);
   std::string_view line;
   std::vector<std::int64_t> polygon;
-  for (std::size_t e = 0; e <= layout.last(); ++e) {
+  for (std::size_t e = 0; e < h.elements.size(); ++e) {
     const PlyElement& el = h.elements[e];
     if (el.properties.empty()) continue;
     const bool is_vertex = e == layout.vertex, is_face = e == layout.face;
@@ -705,8 +711,9 @@ std::size_t walkPlyBinary(std::string_view text, const PlyHeader& h, std::size_t
   return static_cast<std::size_t>(p - begin);
 }
 
-// The vertex element, and for a receiver that wants faces the face element; range_grid, camera and anything
-// after the elements needed are ignored.
+// The vertex element and the face element go to the receiver; range_grid, camera and other elements are walked
+// over. Every element the header declares must be there: a file that ends early is truncated, for loadPoints as
+// for loadMesh. Bytes after the last element are ignored.
 void readPly(std::string_view text, Receiver& out)
 {
   const PlyHeader h = parsePlyHeader(text);
@@ -714,7 +721,7 @@ void readPly(std::string_view text, Receiver& out)
   if (h.format == PlyFormat::Ascii)
     readPlyAscii(text, h, layout, out);
   else
-    walkPlyBinary(text, h, layout.last(), layout, &out);
+    walkPlyBinary(text, h, h.elements.size() - 1, layout, &out);
 }
 
 // ---------------------------------------------------------------------------------------------------------

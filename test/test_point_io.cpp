@@ -759,6 +759,40 @@ TEST_F(PointIo, ConfMovesInDoubleAndDropsWhatLeavesTheRange)
   EXPECT_NEAR(frame.fromUnit((*geo)[2].getVector3fMap()).x() - 5e6, 0.003, 1e-9);
 }
 
+// Row 8: one truncation rule: a PLY or OFF whose faces end early is truncated for loadPoints as for loadMesh.
+TEST_F(PointIo, TruncatedFacesAreAnErrorToBothReaders)
+{
+  const std::string header = "ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\n"
+                             "property float y\nproperty float z\nelement face 2\n"
+                             "property list uchar int vertex_indices\nend_header\n";
+  std::string ply = header;
+  for (int i = 0; i < 9; ++i) ply += littleEndian(static_cast<float>(i % 4));
+  ply += littleEndian<std::uint8_t>(3) + littleEndian(0) + littleEndian(1) + littleEndian(2);
+  const std::string complete = write("complete.ply", ply + ply.substr(ply.size() - 13));
+  EXPECT_EQ(loadPoints(complete)->size(), 3u);
+  EXPECT_EQ(loadMesh(complete).triangles.size(), 2u);
+  const std::string cut = write("cut.ply", ply + littleEndian<std::uint8_t>(3) + littleEndian(0));
+  expectLoadError(cut, "truncated");
+  expectMeshError(cut, "truncated");
+  const std::string ascii = write("cut_ascii.ply", "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\n"
+                                                   "property float y\nproperty float z\nelement face 2\n"
+                                                   "property list uchar int vertex_indices\nend_header\n"
+                                                   "0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n");
+  expectLoadError(ascii, "truncated");
+  expectMeshError(ascii, "truncated");
+  const std::string grid = write("cut_grid.ply", "ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\n"
+                                                 "property float y\nproperty float z\nelement range_grid 4\n"
+                                                 "property list uchar int vertex_indices\nend_header\n"
+                                                 "0 0 0\n1 0 0\n1 0\n0\n");
+  expectLoadError(grid, "truncated");
+  const std::string off = write("cut.off", "OFF\n3 2 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n");
+  expectLoadError(off, "truncated");
+  expectMeshError(off, "truncated");
+  const std::string bad_face = write("bad_face.off", "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 x 2\n");
+  expectLoadError(bad_face, "line 6");
+  expectMeshError(bad_face, "line 6");
+}
+
 // Rows 11 and 3: coordinates are read in double and moved to the unit frame before the cast, and written back
 // in double where float would lose them (PLY double properties, 17 digits in OBJ and VTK).
 TEST_F(PointIo, FarFromTheOriginCoordinatesKeepTheirDetail)

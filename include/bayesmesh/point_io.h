@@ -29,8 +29,9 @@ class IoError : public std::runtime_error {
 // The extension decides the format, case-insensitive. Coordinates are read in double (where the format has
 // them) and rounded to float last; points that are not finite, or beyond float's range, are dropped; the result
 // is unorganized (height 1) and dense. Throws IoError when the file is missing, is a directory, is empty, is
-// not a well-formed file of that format (malformed lines are errors naming the line), has an unknown extension, or has no
-// finite point.
+// not a well-formed file of that format (malformed lines are errors naming the line; a file that ends before
+// the elements its header declares is truncated, for loadPoints as for loadMesh), has an unknown extension, or
+// has no finite point.
 pcl::PointCloud<pcl::PointXYZ>::Ptr loadPoints(const std::string& path);
 
 // The files merged, in the unit frame of all their points (unit_frame.h): the cloud is centred and scaled to
