@@ -163,6 +163,13 @@ FilteredCloud filterOutliers (const pcl::PointCloud<pcl::PointXYZ>::ConstPtr &cl
   return out;
 }
 
+void checkOutput (const std::string &out, const std::vector<std::string> &extensions,
+                  const std::vector<std::string> &inputs)
+{
+  checkWritable (out, extensions);
+  checkNotAnInput (out, inputs);
+}
+
 pcl::PointCloud<PointWeighted>::Ptr loadWeightedCloud (const std::string &path, int threads, UnitFrame &frame)
 {
   // Validates the file (PCL's own reader crashes on some garbage) and gives the positions, read in double, in

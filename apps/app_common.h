@@ -83,6 +83,10 @@ struct FilteredCloud
 };
 FilteredCloud filterOutliers (const pcl::PointCloud<pcl::PointXYZ>::ConstPtr &cloud, int threads);
 
+/** Before any work: \a out can be written (checkWritable) and is none of \a inputs (checkNotAnInput). */
+void checkOutput (const std::string &out, const std::vector<std::string> &extensions,
+                  const std::vector<std::string> &inputs);
+
 /** A cloud with normals and weights for the mesher, in its unit frame (loadPoints (paths, frame)): a PCD with
   * normal fields (bayesmesh_shrink's output) as it is, anything else through CurvatureWeightEstimation. */
 pcl::PointCloud<PointWeighted>::Ptr loadWeightedCloud (const std::string &path, int threads, UnitFrame &frame);

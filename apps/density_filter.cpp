@@ -28,7 +28,7 @@ int main (int argc, char **argv)
       return args.help () ? 0 : 1;
     }
     const std::string in = args.positional ()[0], out = args.positional ()[1];
-    checkWritable (out, {"pcd", "ply"});
+    app::checkOutput (out, {"pcd", "ply"}, {in});
 
     DensityOutlierFilter<pcl::PointXYZ> filter (true);
     const double sigma = args.number ("-sigma", 0.0);

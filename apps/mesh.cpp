@@ -26,7 +26,7 @@ int main (int argc, char **argv)
       return args.help () ? 0 : 1;
     }
     const std::string in = args.positional ()[0], out = args.positional ()[1];
-    checkWritable (out, {"ply", "obj", "vtk", "stl"});
+    app::checkOutput (out, {"ply", "obj", "vtk", "stl"}, {in});
     const double tolerance = args.number ("-tolerance", 0.002);
     if (!(tolerance > 0.0))
       throw std::runtime_error ("-tolerance must be positive");

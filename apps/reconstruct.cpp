@@ -49,7 +49,7 @@ int main (int argc, char **argv)
         throw std::runtime_error ("-conf: '" + conf + "' is not a .conf file");
       inputs.push_back (conf);
     }
-    checkWritable (out, {"ply", "obj", "vtk", "stl"});
+    app::checkOutput (out, {"ply", "obj", "vtk", "stl"}, inputs);
     const std::string stages_dir = args.text ("-save_stages", "");
     const char *stage_files[] = {"1_filter_kept.pcd", "1_filter_removed.pcd", "2_weights.pcd", "3_shrunk.pcd"};
     if (!stages_dir.empty ())
@@ -57,7 +57,7 @@ int main (int argc, char **argv)
       std::error_code ec;
       std::filesystem::create_directories (stages_dir, ec);
       for (const char *name : stage_files)
-        checkWritable ((std::filesystem::path (stages_dir) / name).string (), {"pcd"});
+        app::checkOutput ((std::filesystem::path (stages_dir) / name).string (), {"pcd"}, inputs);
     }
 
     Pipeline pipeline;

@@ -55,7 +55,7 @@ int main (int argc, char **argv)
       return args.help () ? 0 : 1;
     }
     const std::string in = args.positional ()[0], out = args.positional ()[1];
-    checkWritable (out, {"png"});
+    app::checkOutput (out, {"png"}, {in});
     const render::View view = render::parseView (args.text ("-view", "iso"));
     const std::string size = args.text ("-size", "800x600");
     const std::size_t x = size.find ('x');

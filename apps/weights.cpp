@@ -29,7 +29,7 @@ int main (int argc, char **argv)
       return args.help () ? 0 : 1;
     }
     const std::string in = args.positional ()[0], out = args.positional ()[1];
-    checkWritable (out, {"pcd", "ply"});
+    app::checkOutput (out, {"pcd", "ply"}, {in});
     const int threads = args.integer ("-threads", 0);
 
     app::Stopwatch load_time;

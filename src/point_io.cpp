@@ -1314,8 +1314,9 @@ class TempFile {
     const fs::path t(target);
     const fs::path dir = t.parent_path().empty() ? fs::path(".") : t.parent_path();
     for (int attempt = 0; attempt < 100; ++attempt) {
-      const fs::path candidate = dir / ("." + t.filename().string() + ".tmp" + std::to_string(::getpid()) + "_" +
-                                        std::to_string(counter++));
+      // The target's name shortened: the temporary's must fit where the target's does.
+      const fs::path candidate = dir / ("." + t.filename().string().substr(0, 200) + ".tmp" +
+                                        std::to_string(::getpid()) + "_" + std::to_string(counter++));
       // O_EXCL reserves the name; mode 0666 & ~umask gives the permissions a normal new file gets.
       const int fd = ::open(candidate.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0666);
       if (fd >= 0) {
@@ -1576,6 +1577,21 @@ pcl::PointCloud<pcl::PointXYZ>::Ptr finishCloud(pcl::PointCloud<pcl::PointXYZ>::
   return cloud;
 }
 
+// Every file a load of `path` reads: the file, and for a .conf the files it lists.
+void listInputs(const std::string& path, ConfChain& chain, std::vector<std::string>& files)
+{
+  files.push_back(path);
+  if (!isConf(path) || !fs::is_regular_file(path)) return;
+  for (const ConfScan& scan : parseConf(path, readWholeFile(path))) {
+    if (isConf(scan.path) && fs::is_regular_file(scan.path)) {
+      const auto guard = chain.enter(scan.path, scan.file, scan.line);
+      listInputs(scan.path, chain, files);
+    } else {
+      files.push_back(scan.path);
+    }
+  }
+}
+
 }  // namespace
 
 pcl::PointCloud<pcl::PointXYZ>::Ptr loadPoints(const std::string& path)
@@ -1676,10 +1692,41 @@ bool hasFaces(const std::string& path)
   }
 }
 
+void checkNotAnInput(const std::string& output, const std::vector<std::string>& inputs)
+{
+  for (const std::string& input : inputs) {
+    std::vector<std::string> files;
+    reading(input, [&] {
+      ConfChain chain;
+      if (isConf(input) && fs::is_regular_file(input)) {
+        const auto guard = chain.enter(input, input, 0);
+        listInputs(input, chain, files);
+      } else {
+        listInputs(input, chain, files);
+      }
+      return 0;
+    });
+    for (const std::string& file : files) {
+      std::error_code ec;
+      if (fs::equivalent(output, file, ec))
+        throw IoError("cannot write '" + output + "': it is the input '" + file + "'" +
+                      (file == input ? std::string() : " (listed by '" + input + "')"));
+    }
+  }
+}
+
 void checkWritable(const std::string& path, const std::vector<std::string>& allowed_extensions)
 {
   try {
     checkTarget(path, allowed_extensions);
+    // The directory may still refuse a file (as root, access() passes even on /proc; a read-only mount, a full
+    // inode table): the temporary file the write will use is created and removed now, before any work.
+    { TempFile probe(path); }
+    fs::path dir = fs::path(path).parent_path();
+    if (dir.empty()) dir = ".";
+    const long name_max = ::pathconf(dir.c_str(), _PC_NAME_MAX);
+    if (name_max > 0 && fs::path(path).filename().string().size() > static_cast<std::size_t>(name_max))
+      fail("file name longer than " + std::to_string(name_max) + " bytes");
   } catch (const Failure& f) {
     throw IoError("cannot write '" + path + "': " + f.what());
   }

@@ -361,6 +361,61 @@ std::string readFile (const std::string &path)
 
 }  // namespace
 
+// Row 6: as root, access () passes on /proc but no file can be made there: the error comes before the input is
+// even read (the app would otherwise run the whole chain first).
+TEST_F (Apps, OutputThatCannotBeCreatedIsAnErrorBeforeAnyWork)
+{
+  if (::geteuid () != 0)
+    GTEST_SKIP () << "needs root: for other users access () already refuses /proc";
+  const std::string in = grid ("in.xyz");
+  for (const App &a : kApps)
+  {
+    const Result r = run (a.name, in + " /proc/" + a.output);
+    EXPECT_EQ (r.code, 1) << a.name << "\n" << r.output;
+    EXPECT_NE (r.output.find ("error: cannot write '/proc/"), std::string::npos) << a.name << "\n" << r.output;
+    EXPECT_EQ (r.output.find ("loaded"), std::string::npos) << a.name << " did the work first\n" << r.output;
+  }
+}
+
+// Row 7: OUT equal to an input (the same name, a link to it, a scan a .conf lists) is refused, the input kept.
+TEST_F (Apps, OutputThatIsAnInputIsRefused)
+{
+  pcl::PointCloud<pcl::PointXYZ> cloud;
+  for (int i = 0; i < 40; ++i)
+    for (int j = 0; j < 40; ++j)
+      cloud.push_back ({0.01f * i, 0.01f * j, 0.0005f * ((i * 7 + j * 13) % 5)});
+  for (const App &a : kApps)
+  {
+    const std::string ext = fs::path (a.output).extension ().string ();
+    const std::string in = path (std::string ("in_") + a.name + (ext == ".png" ? ".ply" : ext));
+    bayesmesh::savePoints (in, cloud);
+    const std::string before = readFile (in);
+    const std::string link = path (std::string ("link_") + a.name + ext), hard = path (std::string ("hard_") + a.name + ext);
+    fs::create_symlink (in, link);
+    fs::create_hard_link (in, hard);
+    std::vector<std::string> outs = {link, hard};
+    if (ext != ".png")  // a picture cannot be an input by name, only through a link
+      outs.push_back (in);
+    for (const std::string &out : outs)
+    {
+      const Result r = run (a.name, in + " " + out);
+      EXPECT_EQ (r.code, 1) << a.name << " " << out << "\n" << r.output;
+      EXPECT_NE (r.output.find ("is the input"), std::string::npos) << a.name << "\n" << r.output;
+      EXPECT_EQ (readFile (in), before) << a.name;
+      EXPECT_TRUE (fs::is_symlink (link)) << a.name;
+    }
+  }
+  // A scan listed by a .conf, written through reconstruct's -conf.
+  const std::string scan = path ("scan.ply");
+  bayesmesh::savePoints (scan, cloud);
+  const std::string before = readFile (scan);
+  const std::string conf = write ("scans.conf", "bmesh scan.ply 0 0 0 0 0 0 1\n");
+  const Result r = run ("bayesmesh_reconstruct", "-conf " + conf + " " + scan);
+  EXPECT_EQ (r.code, 1) << r.output;
+  EXPECT_NE (r.output.find ("listed by"), std::string::npos) << r.output;
+  EXPECT_EQ (readFile (scan), before);
+}
+
 // Row 4: -save_stages writes the same bytes on every run (the kept and removed clouds held uninitialised
 // weights).
 TEST_F (Apps, SavedStagesAreTheSameOnEveryRun)

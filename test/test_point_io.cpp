@@ -729,6 +729,7 @@ TEST_F(PointIo, ConfCyclesAndDeepNestsAreErrors)
   EXPECT_EQ(loadPoints(path("twice.conf"))->size(), 6u);
   UnitFrame frame;
   EXPECT_THROW(loadPoints({self}, frame), IoError);
+  EXPECT_THROW(checkNotAnInput(path("out.ply"), {a}), IoError);  // listing the inputs meets the cycle too
 }
 
 // Row 5: a scan moved beyond float's range by its .conf line gives no points, never non-finite ones.
@@ -757,6 +758,41 @@ TEST_F(PointIo, ConfMovesInDoubleAndDropsWhatLeavesTheRange)
   ASSERT_EQ(geo->size(), 3u);
   EXPECT_NEAR(frame.fromUnit((*geo)[0].getVector3fMap()).x() - 5e6, 0.001, 1e-9);
   EXPECT_NEAR(frame.fromUnit((*geo)[2].getVector3fMap()).x() - 5e6, 0.003, 1e-9);
+}
+
+// Row 6: an output the directory refuses (as root, access () passes on /proc, creating a file fails) is an error
+// before any work; a valid target is proven by a temporary file that is gone afterwards.
+TEST_F(PointIo, CheckWritableCreatesAndRemovesTheTemporaryFile)
+{
+  EXPECT_NO_THROW(checkWritable(path("a.ply"), {"ply"}));
+  EXPECT_TRUE(listing().empty());
+  EXPECT_THROW(checkWritable(path(std::string(300, 'n') + ".ply"), {"ply"}), IoError);
+  const std::string long_name = path(std::string(250, 'n') + ".ply");  // fits, though its temporary's would not
+  EXPECT_NO_THROW(checkWritable(long_name, {"ply"}));
+  savePoints(long_name, smallCloud());
+  EXPECT_EQ(loadPoints(long_name)->size(), 4u);
+  if (::geteuid() != 0) GTEST_SKIP() << "the /proc case needs root (access () is exact for other users)";
+  ASSERT_EQ(::access("/proc", W_OK), 0) << "root passes access () on /proc";
+  EXPECT_THROW(checkWritable("/proc/out.ply", {"ply"}), IoError);
+}
+
+// Row 7: an output that is an input, also through links or as a scan a .conf lists.
+TEST_F(PointIo, OutputThatIsAnInputIsRefused)
+{
+  const std::string in = write("in.xyz", "0 0 0\n1 0 0\n0 1 0\n");
+  write("scans.conf", "bmesh in.xyz 0 0 0 0 0 0 1\n");
+  fs::create_symlink(in, path("link.xyz"));
+  fs::create_hard_link(in, path("hard.xyz"));
+  EXPECT_NO_THROW(checkNotAnInput(path("out.xyz"), {in}));
+  for (const std::string out : {in, path("link.xyz"), path("hard.xyz"), path("./in.xyz")})
+    EXPECT_THROW(checkNotAnInput(out, {in}), IoError) << out;
+  EXPECT_THROW(checkNotAnInput(in, {path("other.xyz"), path("scans.conf")}), IoError);
+  try {
+    checkNotAnInput(path("link.xyz"), {path("scans.conf")});
+    ADD_FAILURE();
+  } catch (const IoError& e) {
+    EXPECT_NE(std::string(e.what()).find("scans.conf"), std::string::npos) << e.what();
+  }
 }
 
 // Row 8: one truncation rule: a PLY or OFF whose faces end early is truncated for loadPoints as for loadMesh.

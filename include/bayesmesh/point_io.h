@@ -60,9 +60,14 @@ void savePoints(const std::string& path, const pcl::PointCloud<PointT>& cloud, c
 }
 
 // Throws IoError if `path` cannot be written (directory missing or not writable, path is a directory or not
-// a regular file, extension not among `allowed_extensions`, compared case-insensitively, with or without the
-// leading dot), WITHOUT creating the file. Apps call it before doing any work.
+// a regular file, the name too long, extension not among `allowed_extensions`, compared case-insensitively,
+// with or without the leading dot). Proves it by creating and removing the temporary file the write will use;
+// `path` itself is not created. Apps call it before doing any work.
 void checkWritable(const std::string& path, const std::vector<std::string>& allowed_extensions);
+
+// Throws IoError if `output` is one of `inputs` (the same file, also through symbolic or hard links), or a file
+// a .conf among them lists: writing it would replace an input. Apps call it before doing any work.
+void checkNotAnInput(const std::string& output, const std::vector<std::string>& inputs);
 
 // Throws IoError if the format of `path` cannot hold coordinates in `frame` to float's detail: .stl (float only)
 // for a frame far from the origin. Apps call it once the input is read, before the work.
