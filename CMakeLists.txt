@@ -10,6 +10,14 @@ set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 
 option(BAYESMESH_BUILD_APPS "Build the command-line apps" ON)
 option(BAYESMESH_BUILD_TESTS "Build the test suite" ON)
+option(BAYESMESH_SANITIZE "Build everything with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+
+# A report stops the process (an error, never a warning that scrolls by); the frame pointers give the stacks.
+set(BAYESMESH_SANITIZER_FLAGS -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer)
+if(BAYESMESH_SANITIZE)
+  add_compile_options(${BAYESMESH_SANITIZER_FLAGS})
+  add_link_options(${BAYESMESH_SANITIZER_FLAGS})
+endif()
 
 # Debian 12's VTK 9.1 (pulled in by PCL's io) names MPI::MPI_C in its link interface without finding it.
 find_package(MPI COMPONENTS C)  # needs language C enabled
@@ -49,6 +57,14 @@ find_library(LZ4_LIBRARY NAMES lz4 REQUIRED)
 target_link_libraries(bayesmesh PRIVATE ${LZ4_LIBRARY})
 target_compile_definitions(bayesmesh PUBLIC ${PCL_DEFINITIONS})
 target_compile_options(bayesmesh PRIVATE -Wall -Wextra)
+if(BAYESMESH_SANITIZE)
+  # Eigen assumes glibc's malloc is 16-byte aligned, except under ASan (__SANITIZE_ADDRESS__), where it switches to
+  # its own aligned allocator: instrumented code then frees with it what the prebuilt PCL allocated with malloc
+  # (ASan's "bad-free" inside MovingLeastSquares). Kept as in PCL's build, for the library and whatever uses it.
+  target_compile_definitions(bayesmesh PUBLIC EIGEN_MALLOC_ALREADY_ALIGNED=1)
+  # The installed, instrumented library needs the sanitizer runtimes in whatever links it (downstream_package).
+  target_link_options(bayesmesh INTERFACE ${BAYESMESH_SANITIZER_FLAGS})
+endif()
 set_target_properties(bayesmesh PROPERTIES POSITION_INDEPENDENT_CODE ON)
 
 # Test support: synthetic shapes with a known true surface, mesh accuracy against a ground truth, and PCL's

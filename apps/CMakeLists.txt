@@ -5,6 +5,9 @@ target_link_libraries(bayesmesh_app_common PUBLIC bayesmesh)
 function(bayesmesh_add_app name source)
   add_executable(${name} ${source})
   target_link_libraries(${name} PRIVATE bayesmesh_app_common ${ARGN})
+  if(BAYESMESH_SANITIZE)  # the apps run as the tests' child processes: the same report rules
+    target_sources(${name} PRIVATE ${PROJECT_SOURCE_DIR}/test/support/sanitizer_options.cpp)
+  endif()
   install(TARGETS ${name} RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 endfunction()
 

@@ -1,10 +1,22 @@
 find_package(GTest REQUIRED)
 include(GoogleTest)
 
+# Instrumented code runs several times slower: the sanitized suite gets the time for it.
+if(BAYESMESH_SANITIZE)
+  set(bayesmesh_test_timeout 3600)
+  set(bayesmesh_downstream_timeout 3600)
+else()
+  set(bayesmesh_test_timeout 600)
+  set(bayesmesh_downstream_timeout 900)
+endif()
+
 function(bayesmesh_add_test name)
   add_executable(${name} ${name}.cpp)
   target_link_libraries(${name} PRIVATE bayesmesh bayesmesh_support GTest::gtest_main)
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+  if(BAYESMESH_SANITIZE)
+    target_sources(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/support/sanitizer_options.cpp)
+  endif()
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 120 PROPERTIES TIMEOUT ${bayesmesh_test_timeout})
 endfunction()
 
 bayesmesh_add_test(test_point_io)
@@ -22,7 +34,7 @@ bayesmesh_add_test(test_mesh_evaluation)
 add_test(NAME downstream_package
          COMMAND ${CMAKE_COMMAND} -DBUILD_DIR=${CMAKE_BINARY_DIR} -DSOURCE_DIR=${CMAKE_SOURCE_DIR}
                  -P ${CMAKE_CURRENT_SOURCE_DIR}/downstream/run_downstream.cmake)
-set_tests_properties(downstream_package PROPERTIES TIMEOUT 900)
+set_tests_properties(downstream_package PROPERTIES TIMEOUT ${bayesmesh_downstream_timeout})
 
 # The apps, run as processes.
 if(BAYESMESH_BUILD_APPS)

@@ -46,7 +46,8 @@ Mesh mesh (const pcl::PointCloud<PointWeighted>::ConstPtr &cloud, double toleran
   pcl::PolygonMesh polygon_mesh;
   mesher.reconstruct (polygon_mesh);
   pcl::PointCloud<pcl::PointNormal> vertices;
-  pcl::fromPCLPointCloud2 (polygon_mesh.cloud, vertices);
+  if (!polygon_mesh.cloud.data.empty ())  // PCL 1.13 would memcpy from the empty blob's null data (UBSan)
+    pcl::fromPCLPointCloud2 (polygon_mesh.cloud, vertices);
   Mesh m;
   for (const auto &p : vertices)
     m.vertices.push_back (p.getVector3fMap ());

@@ -163,7 +163,8 @@ void poissonReconstruction(const pcl::PointCloud<pcl::PointNormal>::ConstPtr& cl
   pcl::PolygonMesh out;
   poisson.reconstruct(out);
   pcl::PointCloud<pcl::PointXYZ> vertices;
-  pcl::fromPCLPointCloud2(out.cloud, vertices);
+  // PCL 1.13 copies from the blob's data pointer even when it is empty: a null memcpy (UBSan), when Poisson fails.
+  if (!out.cloud.data.empty()) pcl::fromPCLPointCloud2(out.cloud, vertices);
   mesh.vertices.clear();
   for (const auto& p : vertices) mesh.vertices.push_back(p.getVector3fMap());
   takeTriangles(out.polygons, mesh);
