@@ -11,7 +11,12 @@ set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 option(BAYESMESH_BUILD_APPS "Build the command-line apps" ON)
 option(BAYESMESH_BUILD_TESTS "Build the test suite" ON)
 option(BAYESMESH_SANITIZE "Build everything with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(BAYESMESH_FUZZ "Build the libFuzzer targets of the readers (test/fuzz); needs clang" OFF)
 
+if(BAYESMESH_FUZZ AND NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+  message(FATAL_ERROR "BAYESMESH_FUZZ needs clang (libFuzzer): configure with -DCMAKE_CXX_COMPILER=clang++ "
+                      "-DCMAKE_C_COMPILER=clang (bash cmake/install_debian_deps.sh --fuzz installs it)")
+endif()
 # A report stops the process (an error, never a warning that scrolls by); the frame pointers give the stacks.
 set(BAYESMESH_SANITIZER_FLAGS -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer)
 if(BAYESMESH_SANITIZE)
@@ -83,6 +88,10 @@ endif()
 if(BAYESMESH_BUILD_TESTS)
   enable_testing()
   add_subdirectory(test)
+endif()
+
+if(BAYESMESH_FUZZ)
+  add_subdirectory(test/fuzz)
 endif()
 
 # --- install + exported package: find_package(bayesmesh) / bayesmesh::bayesmesh ---

@@ -448,7 +448,7 @@ TEST_F (Apps, SavedStagesAreTheSameOnEveryRun)
 TEST_F (Apps, GeoreferencedAndScaledScansGiveTheMeshOfTheOrigin)
 {
   using bayesmesh::test::Shape;
-  const auto box = bayesmesh::test::sampleNoisy (Shape::Box, 100000, 3);
+  const auto box = bayesmesh::test::sampleNoisy (Shape::Box, 50000, 3);
   struct Case
   {
     const char *name;
