@@ -28,6 +28,7 @@ add_library(bayesmesh
   src/curvature_weight_estimation.cpp
   src/bayesian_shrink_core.cpp
   src/bayesian_shrink.cpp
+  src/delaunay.cpp
   src/sphere_cover.cpp
   src/sphere_cover_mesh.cpp
   src/mesh_sharpening.cpp
