@@ -470,5 +470,40 @@ void RadiusIndex::within (const Eigen::Vector3f &query, float radius, std::vecto
   sq_distances.swap (dist[0]);
 }
 
-}  // namespace bayesmesh
+void nearestTargets (const std::vector<float> &targets, const std::vector<float> &queries, int k, int threads,
+                     std::vector<int> &indices, std::vector<float> &sq_distances)
+{
+  const std::size_t m = targets.size () / 3, n = queries.size () / 3;
+  indices.assign (n * static_cast<std::size_t> (k), -1);
+  sq_distances.assign (n * static_cast<std::size_t> (k), std::numeric_limits<float>::infinity ());
+  if (m == 0 || n == 0 || k <= 0)
+    return;
+  const int kq = static_cast<int> (std::min<std::size_t> (static_cast<std::size_t> (k), m));
+  flann::Matrix<float> data (const_cast<float *> (targets.data ()), m, 3);
+  flann::KDTreeSingleIndex<flann::L2_Simple<float>> index (data, flann::KDTreeSingleIndexParams (15, false));
+  index.buildIndex ();
+  flann::SearchParams params (flann::FLANN_CHECKS_UNLIMITED);
+  params.cores = threadCount (threads);
+  if (kq == k)
+  {
+    flann::Matrix<float> q (const_cast<float *> (queries.data ()), n, 3);
+    flann::Matrix<int> found (indices.data (), n, static_cast<std::size_t> (k));
+    flann::Matrix<float> d2 (sq_distances.data (), n, static_cast<std::size_t> (k));
+    index.knnSearch (q, found, d2, static_cast<std::size_t> (k), params);
+    return;
+  }
+  std::vector<int> found (n * static_cast<std::size_t> (kq));
+  std::vector<float> d2 (n * static_cast<std::size_t> (kq));
+  flann::Matrix<float> q (const_cast<float *> (queries.data ()), n, 3);
+  flann::Matrix<int> fm (found.data (), n, static_cast<std::size_t> (kq));
+  flann::Matrix<float> dm (d2.data (), n, static_cast<std::size_t> (kq));
+  index.knnSearch (q, fm, dm, static_cast<std::size_t> (kq), params);
+  for (std::size_t i = 0; i < n; ++i)
+    for (int j = 0; j < kq; ++j)
+    {
+      indices[i * k + j] = found[i * kq + j];
+      sq_distances[i * k + j] = d2[i * kq + j];
+    }
+}
 
+}  // namespace bayesmesh

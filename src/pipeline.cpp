@@ -170,6 +170,7 @@ TriangleMeshData Pipeline::reconstruct (const pcl::PointCloud<pcl::PointXYZ>::Co
   SphereCoverMesher<PointWeighted> mesher;
   mesher.setErrorTolerance (p.tolerance);
   mesher.setMaxHoleEdges (p.max_hole_edges);
+  mesher.setNumberOfThreads (p.threads);
   mesher.setInputCloud (shrunk_);
   pcl::PointCloud<PointWeighted> vertices;
   std::vector<pcl::Vertices> polygons;

@@ -1,6 +1,9 @@
 #include <bayesmesh/neighbours.h>
 #include <bayesmesh/sphere_cover.h>
 
+#include <flann/algorithms/dist.h>
+#include <flann/algorithms/kdtree_single_index.h>
+
 #include <Eigen/Eigenvalues>
 
 #include <algorithm>
@@ -9,46 +12,94 @@
 
 namespace bayesmesh {
 
-namespace {
-
-struct Fit
+struct SphereCover::Fit
 {
   Eigen::Vector3f vertex;
   Eigen::Vector3f normal;
   float error = 0.0f;
   bool valid = false;
+  bool inside = false;  // the quadric's full minimiser lies within the sphere, near its points
 };
 
-// The quadric (7) of the points in \a inside, about the centre c: A = sum w^2 n n^T, b = sum w^2 n (n . d),
-// d = p - c. Its minimiser is found in the directions it constrains (eigenvalues above 5 % of the largest),
-// so that on a plane the vertex is c projected onto it rather than a point far along it.
-Fit fitQuadric (const std::vector<Eigen::Vector3f> &points, const std::vector<Eigen::Vector3f> &normals,
-                const std::vector<float> &weights, const Eigen::Vector3f &c, const std::vector<int> &inside)
+struct SphereCover::Index
 {
+  flann::Matrix<float> data;
+  flann::KDTreeSingleIndex<flann::L2_Simple<float>> tree;
+  explicit Index (std::vector<float> &xyz)
+    : data (xyz.data (), xyz.size () / 3, 3), tree (data, flann::KDTreeSingleIndexParams (15, false))
+  {
+    tree.buildIndex ();
+  }
+  void within (const Eigen::Vector3f &c, float r, std::vector<int> &inside, std::vector<float> &d2) const
+  {
+    float q[3] = {c.x (), c.y (), c.z ()};
+    std::vector<std::vector<int>> idx (1);
+    std::vector<std::vector<float>> dist (1);
+    flann::SearchParams params (flann::FLANN_CHECKS_UNLIMITED);
+    params.sorted = false;
+    tree.radiusSearch (flann::Matrix<float> (q, 1, 3), idx, dist, r * r, params);
+    inside.swap (idx[0]);
+    d2.swap (dist[0]);
+  }
+};
+
+// The quadric (7) of the points within r of the centre c: A = sum w^2 n n^T, b = sum w^2 n (n . d), d = p - c.
+// Its minimiser is sought in the directions it constrains (eigenvalues above 5 % of the largest), so that on a
+// plane the vertex is c projected onto it rather than a point far along it. A minimiser outside the sphere
+// (noise making a direction look constrained) is no vertex of this sphere: the fit then falls back to the
+// strongest direction alone, the projection onto the points' plane, and says so.
+SphereCover::Fit SphereCover::fitAt (const Eigen::Vector3f &c, float r, std::vector<int> &inside,
+                                     std::vector<float> &d2) const
+{
+  index_->within (c, r, inside, d2);
   Eigen::Matrix3d a = Eigen::Matrix3d::Zero ();
   Eigen::Vector3d b = Eigen::Vector3d::Zero ();
   double constant = 0.0, total = 0.0;
   for (const int i : inside)
   {
-    const double w2 = static_cast<double> (weights[i]) * weights[i];
-    if (!(w2 > 0.0) || !normals[i].allFinite ())
+    const double w2 = static_cast<double> (weights_[i]) * weights_[i];
+    if (!(w2 > 0.0) || !normals_[i].allFinite ())
       continue;
-    const Eigen::Vector3d n = normals[i].cast<double> ();
-    const double r = n.dot ((points[i] - c).cast<double> ());
+    const Eigen::Vector3d n = normals_[i].cast<double> ();
+    const double rr = n.dot ((points_[i] - c).cast<double> ());
     a.noalias () += w2 * n * n.transpose ();
-    b += w2 * r * n;
-    constant += w2 * r * r;
+    b += w2 * rr * n;
+    constant += w2 * rr * rr;
     total += w2;
   }
   Fit fit;
   if (!(total > 0.0) || inside.size () < 3)
     return fit;
-  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig (a);
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig (a);
   const Eigen::Vector3d l = eig.eigenvalues ();
-  Eigen::Vector3d y = Eigen::Vector3d::Zero ();
-  for (int j = 2; j >= 0; --j)
-    if (l[j] > 0.05 * l[2] && l[j] > 0.0)
-      y += eig.eigenvectors ().col (j) * (eig.eigenvectors ().col (j).dot (b) / l[j]);
+  auto solve = [&] (int lowest) {
+    Eigen::Vector3d y = Eigen::Vector3d::Zero ();
+    for (int j = 2; j >= lowest; --j)
+      if (l[j] > 0.05 * l[2] && l[j] > 0.0)
+        y += eig.eigenvectors ().col (j) * (eig.eigenvectors ().col (j).dot (b) / l[j]);
+    return y;
+  };
+  // The vertex must lie near the points it stands for: within the sphere, and no farther from the nearest of
+  // them than a few spacings (a crease or corner that the shrink rounded) plus the tolerance. On a strongly
+  // curved patch the planes' minimiser leaves the surface along the directions the curvature constrains
+  // (measured: vertices in a coarse torus's hole, 0.15 of the diagonal off); fewer directions are then solved
+  // for, down to the projection onto the points' plane, and the sphere may grow no further.
+  const double reach = this->reach ();
+  auto nearPoints = [&] (const Eigen::Vector3d &y) {
+    if (y.norm () > r)
+      return false;
+    const Eigen::Vector3f x = c + y.cast<float> ();
+    for (const int i : inside)
+      if ((points_[i] - x).squaredNorm () <= reach * reach)
+        return true;
+    return false;
+  };
+  Eigen::Vector3d y = solve (0);
+  fit.inside = nearPoints (y);
+  for (int lowest = 1; lowest <= 2 && !nearPoints (y); ++lowest)
+    y = solve (lowest);
+  if (y.norm () > r)
+    y *= r / y.norm ();
   // E(y) = y^T A y - 2 b^T y + sum w^2 r^2, divided by sum w^2.
   const double e = std::max (0.0, (y.dot (a * y) - 2.0 * b.dot (y) + constant) / total);
   fit.vertex = c + y.cast<float> ();
@@ -58,96 +109,187 @@ Fit fitQuadric (const std::vector<Eigen::Vector3f> &points, const std::vector<Ei
   return fit;
 }
 
-}  // namespace
-
-std::vector<CoverSphere> coverBySpheres (const std::vector<Eigen::Vector3f> &points,
-                                         const std::vector<Eigen::Vector3f> &normals,
-                                         const std::vector<float> &weights, const SphereCoverOptions &o)
+SphereCover::SphereCover (const std::vector<Eigen::Vector3f> &points, const std::vector<Eigen::Vector3f> &normals,
+                          const std::vector<float> &weights, const SphereCoverOptions &options)
+  : points_ (points), normals_ (normals), weights_ (weights), options_ (options)
 {
-  std::vector<CoverSphere> spheres;
   const std::size_t n = points.size ();
   if (n < 3)
-    return spheres;
-
-  std::vector<float> xyz;
-  xyz.reserve (3 * n);
+    return;
+  xyz_.reserve (3 * n);
   Eigen::Vector3f lo = points[0], hi = points[0];
   for (const auto &p : points)
   {
-    xyz.insert (xyz.end (), {p.x (), p.y (), p.z ()});
+    xyz_.insert (xyz_.end (), {p.x (), p.y (), p.z ()});
     lo = lo.cwiseMin (p);
     hi = hi.cwiseMax (p);
   }
-  const double diagonal = (hi - lo).norm ();
-  std::vector<float> nearest;
-  nearest.reserve (n);
-  forEachNearestNeighbours (xyz, 1, 0, [&] (std::size_t, const int *, const float *d2, int count) {
-    if (count)
-      nearest.push_back (std::sqrt (d2[0]));
-  });
-  std::nth_element (nearest.begin (), nearest.begin () + nearest.size () / 2, nearest.end ());
-  const float r_min = static_cast<float> (std::max (o.min_radius * nearest[nearest.size () / 2], 1e-9 * diagonal));
-  const float r_max = static_cast<float> (std::max<double> (o.max_radius * diagonal, r_min));
-  const float eps = static_cast<float> (o.tolerance * diagonal);
+  diagonal_ = (hi - lo).norm ();
+  index_ = std::make_unique<Index> (xyz_);
 
   // A fixed order that follows the surface: the Morton order of the merged points.
-  std::vector<Eigen::Vector3f> copy (points);
-  const UniquePoints order_source = mergeDuplicates (std::move (copy));
-  std::vector<std::size_t> order (n);
-  std::iota (order.begin (), order.end (), std::size_t{0});
-  std::stable_sort (order.begin (), order.end (), [&] (std::size_t a, std::size_t b) {
-    return order_source.point_to_unique[a] < order_source.point_to_unique[b];
-  });
+  {
+    std::vector<Eigen::Vector3f> copy (points);
+    const UniquePoints merged = mergeDuplicates (std::move (copy));
+    order_.resize (n);
+    std::iota (order_.begin (), order_.end (), std::size_t{0});
+    std::stable_sort (order_.begin (), order_.end (), [&] (std::size_t a, std::size_t b) {
+      return merged.point_to_unique[a] < merged.point_to_unique[b];
+    });
+  }
 
-  const RadiusIndex index (xyz);
-  std::vector<char> covered (n, 0);
+  // The spacing and the scatter from an even sample of some thousands of points along that order: the median
+  // distance to the nearest other point, and the median RMS residual of the smallest spheres.
+  const std::size_t stride = std::max<std::size_t> (1, n / 4000);
+  std::vector<float> sample;
+  for (std::size_t i = 0; i < n; i += stride)
+    sample.insert (sample.end (), xyz_.begin () + 3 * order_[i], xyz_.begin () + 3 * order_[i] + 3);
+  {
+    std::vector<int> nearest;
+    std::vector<float> d2;
+    nearestTargets (xyz_, sample, 8, 0, nearest, d2);
+    std::vector<float> gaps;
+    for (std::size_t q = 0; q < d2.size () / 8; ++q)
+      for (int j = 0; j < 8; ++j)
+        if (d2[8 * q + j] > 0.0f && std::isfinite (d2[8 * q + j]))
+        {
+          gaps.push_back (std::sqrt (d2[8 * q + j]));
+          break;
+        }
+    if (gaps.empty ())
+      gaps.push_back (1e-9f * std::max (diagonal_, 1e-30f));
+    std::nth_element (gaps.begin (), gaps.begin () + gaps.size () / 2, gaps.end ());
+    spacing_ = gaps[gaps.size () / 2];
+  }
+  r_min_ = static_cast<float> (std::max (options.min_radius * spacing_, 1e-9 * diagonal_));
+  r_max_ = static_cast<float> (std::max<double> (options.max_radius * diagonal_, r_min_));
+  {
+    std::vector<int> inside;
+    std::vector<float> d2, errors;
+    for (std::size_t q = 0; q < sample.size () / 3; ++q)
+    {
+      const Fit f = fitAt (Eigen::Vector3f (sample[3 * q], sample[3 * q + 1], sample[3 * q + 2]), r_min_, inside, d2);
+      if (f.valid)
+        errors.push_back (f.error);
+    }
+    if (!errors.empty ())
+    {
+      std::nth_element (errors.begin (), errors.begin () + errors.size () / 2, errors.end ());
+      scatter_ = errors[errors.size () / 2];
+    }
+  }
+  // Below the scatter no sphere can meet the tolerance and the cover would be all smallest spheres, each a
+  // noisy vertex (measured: a torus with 1 % noise at tolerance 0.0005, 895 components): a quarter above it
+  // lets flat parts grow.
+  eps_ = std::max (static_cast<float> (options.tolerance * diagonal_), 1.25f * scatter_);
+}
+
+SphereCover::~SphereCover () = default;
+
+bool SphereCover::sphereAt (std::size_t centre, CoverSphere &sphere) const
+{
+  if (!index_)
+    return false;
   std::vector<int> inside;
   std::vector<float> d2;
-  for (const std::size_t centre : order)
+  const Eigen::Vector3f &c = points_[centre];
+  auto good = [&] (const Fit &f) { return f.valid && f.inside && f.error <= eps_; };
+  // Grow by doubling while the fit stays good, then bisect the last step.
+  float radius = r_min_;
+  Fit best = fitAt (c, r_min_, inside, d2);
+  for (float r = 2.0f * r_min_; r <= r_max_; r *= 2.0f)
+  {
+    const Fit f = fitAt (c, r, inside, d2);
+    if (!good (f))
+      break;
+    radius = r;
+    best = f;
+  }
+  for (float lo_r = radius, hi_r = std::min (2.0f * radius, r_max_), step = 0; step < 4 && hi_r > lo_r; ++step)
+  {
+    const float mid = 0.5f * (lo_r + hi_r);
+    const Fit f = fitAt (c, mid, inside, d2);
+    if (good (f))
+    {
+      lo_r = radius = mid;
+      best = f;
+    }
+    else
+      hi_r = mid;
+  }
+  if (!best.valid)
+    return false;  // too few weighted points even at the smallest radius: the point stands alone
+  sphere = {centre, radius, best.vertex, best.normal, best.error};
+  return true;
+}
+
+void SphereCover::within (const Eigen::Vector3f &centre, float radius, std::vector<int> &indices) const
+{
+  indices.clear ();
+  std::vector<float> d2;
+  if (index_)
+    index_->within (centre, radius, indices, d2);
+}
+
+void SphereCover::nearest (const Eigen::Vector3f &query, int k, std::vector<int> &indices, float slack) const
+{
+  indices.clear ();
+  if (!index_)
+    return;
+  k = static_cast<int> (std::min<std::size_t> (static_cast<std::size_t> (std::max (k, 0)), points_.size ()));
+  float q[3] = {query.x (), query.y (), query.z ()};
+  indices.resize (static_cast<std::size_t> (k));
+  std::vector<float> d2 (static_cast<std::size_t> (k));
+  flann::Matrix<int> found (indices.data (), 1, static_cast<std::size_t> (k));
+  flann::Matrix<float> distances (d2.data (), 1, static_cast<std::size_t> (k));
+  flann::SearchParams params (flann::FLANN_CHECKS_UNLIMITED, slack);
+  index_->tree.knnSearch (flann::Matrix<float> (q, 1, 3), found, distances, static_cast<std::size_t> (k), params);
+}
+
+void SphereCover::nearestWithin (const Eigen::Vector3f &query, int k, float radius, std::vector<int> &indices) const
+{
+  indices.clear ();
+  if (!index_ || k <= 0)
+    return;
+  float q[3] = {query.x (), query.y (), query.z ()};
+  std::vector<std::vector<int>> idx (1);
+  std::vector<std::vector<float>> dist (1);
+  flann::SearchParams params (flann::FLANN_CHECKS_UNLIMITED);
+  params.max_neighbors = k;
+  params.sorted = true;
+  index_->tree.radiusSearch (flann::Matrix<float> (q, 1, 3), idx, dist, radius * radius, params);
+  indices.swap (idx[0]);
+}
+
+std::vector<CoverSphere> SphereCover::cover () const
+{
+  std::vector<CoverSphere> spheres;
+  if (!index_)
+    return spheres;
+  std::vector<char> covered (points_.size (), 0);
+  std::vector<int> inside;
+  std::vector<float> d2;
+  for (const std::size_t centre : order_)
   {
     if (covered[centre])
       continue;
-    const Eigen::Vector3f &c = points[centre];
-    auto fitAt = [&] (float r) {
-      index.within (c, r, inside, d2);
-      return fitQuadric (points, normals, weights, c, inside);
-    };
-    // Grow by doubling while the error stays within the tolerance, then bisect the last step.
-    float good = r_min;
-    Fit best = fitAt (r_min);
-    for (float r = 2.0f * r_min; r <= r_max; r *= 2.0f)
-    {
-      const Fit f = fitAt (r);
-      if (!f.valid || f.error > eps)
-        break;
-      good = r;
-      best = f;
-    }
-    for (float lo_r = good, hi_r = std::min (2.0f * good, r_max), step = 0; step < 4 && hi_r > lo_r; ++step)
-    {
-      const float mid = 0.5f * (lo_r + hi_r);
-      const Fit f = fitAt (mid);
-      if (f.valid && f.error <= eps)
-      {
-        lo_r = good = mid;
-        best = f;
-      }
-      else
-        hi_r = mid;
-    }
-    if (!best.valid)
-    {
-      // Too few weighted points even at the smallest radius: the point stands alone.
-      covered[centre] = 1;
+    covered[centre] = 1;
+    CoverSphere s;
+    if (!sphereAt (centre, s))
       continue;
-    }
-    index.within (c, o.cover_fraction * good, inside, d2);
+    index_->within (points_[centre], static_cast<float> (options_.cover_fraction) * s.radius, inside, d2);
     for (const int i : inside)
       covered[i] = 1;
-    covered[centre] = 1;
-    spheres.push_back ({centre, good, best.vertex, best.normal, best.error});
+    spheres.push_back (s);
   }
   return spheres;
+}
+
+std::vector<CoverSphere> coverBySpheres (const std::vector<Eigen::Vector3f> &points,
+                                         const std::vector<Eigen::Vector3f> &normals,
+                                         const std::vector<float> &weights, const SphereCoverOptions &options)
+{
+  return SphereCover (points, normals, weights, options).cover ();
 }
 
 }  // namespace bayesmesh

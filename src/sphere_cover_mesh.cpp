@@ -1,17 +1,19 @@
+#include <bayesmesh/delaunay.h>
 #include <bayesmesh/mesh_checks.h>
 #include <bayesmesh/mesh_sharpening.h>
 #include <bayesmesh/neighbours.h>
 #include <bayesmesh/sphere_cover.h>
 
-#include <flann/algorithms/dist.h>
-#include <flann/algorithms/kdtree_single_index.h>
-
 #include <Eigen/Geometry>
 
 #include <algorithm>
 #include <cmath>
+#include <chrono>
 #include <cstdint>
+#include <cstdio>
+#include <cstdlib>
 #include <limits>
+#include <numeric>
 #include <queue>
 #include <unordered_map>
 
@@ -21,14 +23,31 @@ namespace {
 
 using Triangle = std::array<int, 3>;
 
-constexpr std::size_t kMinComponentTriangles = 8;
-// Closed components under this share of the largest one's area are refill bubbles, not objects.
+// Face i of a positively oriented tetrahedron (the one opposite its vertex i), wound to face away from it.
+constexpr int kFace[4][3] = {{1, 2, 3}, {0, 3, 2}, {0, 1, 3}, {0, 2, 1}};
+// Points farther than this many tolerances from the mesh are surface the vertices have missed.
+constexpr float kFarTolerances = 2.5f;
+// Closed components under this share of the largest one's area are noise, not objects.
 constexpr double kMinClosedFragment = 1e-3;
-// A loop this short on a closed surface is a hole whatever its turn, which bent over a crease is unreliable.
-constexpr std::size_t kAlwaysHoleEdges = 8;
-constexpr float kPi = 3.14159265f;
-// Faces apart by more than 45 degrees meet at a crease.
-constexpr float kCreaseCos = 0.7071f;
+constexpr std::size_t kMinComponentTriangles = 8;
+// An unsampled region larger than this share of its surface's sampled area is no hole but an open side.
+constexpr double kMaxFillShare = 0.25;
+// The centre of a vertex made in a fill, which stands for no sphere.
+constexpr std::size_t kFillVertex = std::numeric_limits<std::size_t>::max ();
+// A fill face whose circumradius exceeds this many times the local edge length is split (an equilateral face
+// of that edge length has 0.58).
+constexpr double kOversizedFill = 0.8;
+// A face whose circumradius exceeds this many times its vertices' largest sphere is wider than they reach.
+constexpr double kOversizedFace = 1.0;
+// Shrunk points whose tangent planes decide a circumcentre's side, found within this slack of the nearest
+// (a circumcentre deep inside has most points at about the same distance: an exact search visits them all).
+constexpr int kVoters = 8;
+constexpr float kVoterSlack = 0.5f;
+// A tetrahedron's vote (the mean signed distance of its circumcentre to its vertices' tangent planes, over its
+// circumradius) below this decides nothing.
+constexpr float kSureVote = 0.1f;
+// (17): a 1-ring whose normal deviates from its vertex's by more (|n . N| below this) is false.
+constexpr float kMinRingDeviation = 0.8f;
 
 std::uint64_t edgeKey (int a, int b)
 {
@@ -37,997 +56,1647 @@ std::uint64_t edgeKey (int a, int b)
   return (static_cast<std::uint64_t> (a) << 32) | static_cast<std::uint32_t> (b);
 }
 
-// (18): ratio of the longest to the shortest edge.
-float fairness (const Triangle &t, const std::vector<Eigen::Vector3f> &v)
+Eigen::Vector3d areaNormal (const Eigen::Vector3d &a, const Eigen::Vector3d &b, const Eigen::Vector3d &c)
 {
-  const float a = (v[t[0]] - v[t[1]]).norm (), b = (v[t[1]] - v[t[2]]).norm (), c = (v[t[2]] - v[t[0]]).norm ();
-  const float shortest = std::min ({a, b, c});
-  return shortest > 0.0f ? std::max ({a, b, c}) / shortest : std::numeric_limits<float>::infinity ();
+  return (b - a).cross (c - a);  // twice the area, along the normal
 }
 
-Eigen::Vector3f areaNormal (const Triangle &t, const std::vector<Eigen::Vector3f> &v)
+// Evidence that unoriented normals na at a and nb at b (unit direction u from a to b) face the same way: their
+// dot product, where the surface is smooth, plus -(na . u)(nb . u): across a sharp edge, convex or concave,
+// oriented normals lean away from each other along u (one above, one below the segment), and so they do across
+// the gap of a thin part; the sum's sign is the relative orientation, its size the confidence.
+float sameFacing (const Eigen::Vector3f &na, const Eigen::Vector3f &nb, const Eigen::Vector3f &u)
 {
-  return (v[t[1]] - v[t[0]]).cross (v[t[2]] - v[t[0]]);  // twice the area, along the normal
+  return na.dot (nb) - na.dot (u) * nb.dot (u);
 }
 
-class TriangleSet
+// Squared distance from p to triangle (a, b, c), by the region of the triangle's plane p projects into.
+double squaredDistanceToTriangle (const Eigen::Vector3d &p, const Eigen::Vector3d &a, const Eigen::Vector3d &b,
+                                  const Eigen::Vector3d &c)
+{
+  const Eigen::Vector3d ab = b - a, ac = c - a, ap = p - a;
+  const double d1 = ab.dot (ap), d2 = ac.dot (ap);
+  if (d1 <= 0.0 && d2 <= 0.0)
+    return ap.squaredNorm ();
+  const Eigen::Vector3d bp = p - b;
+  const double d3 = ab.dot (bp), d4 = ac.dot (bp);
+  if (d3 >= 0.0 && d4 <= d3)
+    return bp.squaredNorm ();
+  const double vc = d1 * d4 - d3 * d2;
+  if (vc <= 0.0 && d1 >= 0.0 && d3 <= 0.0)
+    return (ap - ab * (d1 / (d1 - d3))).squaredNorm ();
+  const Eigen::Vector3d cp = p - c;
+  const double d5 = ab.dot (cp), d6 = ac.dot (cp);
+  if (d6 >= 0.0 && d5 <= d6)
+    return cp.squaredNorm ();
+  const double vb = d5 * d2 - d1 * d6;
+  if (vb <= 0.0 && d2 >= 0.0 && d6 <= 0.0)
+    return (ap - ac * (d2 / (d2 - d6))).squaredNorm ();
+  const double va = d3 * d6 - d5 * d4;
+  if (va <= 0.0 && d4 - d3 >= 0.0 && d5 - d6 >= 0.0)
+    return (bp - (c - b) * ((d4 - d3) / ((d4 - d3) + (d5 - d6)))).squaredNorm ();
+  const double denominator = 1.0 / (va + vb + vc);
+  return (ap - ab * (vb * denominator) - ac * (vc * denominator)).squaredNorm ();
+}
+
+// The restricted Delaunay surface of the cover's vertices and everything done on its tetrahedra.
+class RestrictedDelaunay
 {
 public:
-  TriangleSet (std::vector<Triangle> triangles, std::size_t vertices)
-    : tris_ (std::move (triangles)), alive_ (tris_.size (), 1), by_vertex_ (vertices)
-  {
-    for (std::size_t t = 0; t < tris_.size (); ++t)
-      index (t);
-  }
-
-  std::size_t add (const Triangle &t)
-  {
-    tris_.push_back (t);
-    alive_.push_back (1);
-    index (tris_.size () - 1);
-    return tris_.size () - 1;
-  }
-  /** Makes room for one more vertex (its index is the previous count). */
-  void addVertex () { by_vertex_.emplace_back (); }
-  void kill (std::size_t t) { alive_[t] = 0; }
-  bool alive (std::size_t t) const { return alive_[t] != 0; }
-  const Triangle &operator[] (std::size_t t) const { return tris_[t]; }
-  Triangle &operator[] (std::size_t t) { return tris_[t]; }
-  std::size_t size () const { return tris_.size (); }
-
-  std::vector<std::size_t> onEdge (int a, int b) const
-  {
-    std::vector<std::size_t> out;
-    const auto it = by_edge_.find (edgeKey (a, b));
-    if (it != by_edge_.end ())
-      for (const auto t : it->second)
-        if (alive_[t])
-          out.push_back (t);
-    return out;
-  }
-  std::vector<std::size_t> atVertex (int v) const
-  {
-    std::vector<std::size_t> out;
-    for (const auto t : by_vertex_[v])
-      if (alive_[t])
-        out.push_back (t);
-    return out;
-  }
-  const std::unordered_map<std::uint64_t, std::vector<std::size_t>> &edges () const { return by_edge_; }
-
-private:
-  void index (std::size_t t)
-  {
-    const Triangle &tri = tris_[t];
-    for (int e = 0; e < 3; ++e)
-    {
-      by_edge_[edgeKey (tri[e], tri[(e + 1) % 3])].push_back (t);
-      by_vertex_[tri[e]].push_back (t);
-    }
-  }
-
-  std::vector<Triangle> tris_;
-  std::vector<char> alive_;
-  std::vector<std::vector<std::size_t>> by_vertex_;
-  std::unordered_map<std::uint64_t, std::vector<std::size_t>> by_edge_;
-};
-
-// The boundary loops, each walked against its triangles' direction (b -> a for a boundary half-edge a -> b);
-// a loop is simple when no vertex on it starts two boundary edges.
-struct BoundaryLoop
-{
-  std::vector<int> vertices;
-  bool simple = true;
-};
-
-std::vector<BoundaryLoop> boundaryLoops (const TriangleSet &tris)
-{
-  std::unordered_map<int, int> hole_next;
-  std::unordered_map<int, int> starts;
-  for (std::size_t t = 0; t < tris.size (); ++t)
-  {
-    if (!tris.alive (t))
-      continue;
-    for (int e = 0; e < 3; ++e)
-    {
-      const int a = tris[t][e], b = tris[t][(e + 1) % 3];
-      if (tris.onEdge (a, b).size () == 1)
-      {
-        hole_next[b] = a;
-        ++starts[b];
-      }
-    }
-  }
-  // Walk from the smallest unvisited start, so that the loops' order does not depend on the hash map.
-  std::vector<int> begins;
-  for (const auto &entry : hole_next)
-    begins.push_back (entry.first);
-  std::sort (begins.begin (), begins.end ());
-  std::unordered_map<int, char> walked;
-  std::vector<BoundaryLoop> loops;
-  for (const int begin : begins)
-  {
-    if (walked.count (begin))
-      continue;
-    BoundaryLoop loop;
-    int v = begin;
-    while (!walked.count (v))
-    {
-      walked[v] = 1;
-      loop.vertices.push_back (v);
-      loop.simple = loop.simple && starts[v] == 1;
-      const auto it = hole_next.find (v);
-      if (it == hole_next.end ())
-      {
-        loop.simple = false;
-        break;
-      }
-      v = it->second;
-    }
-    loop.simple = loop.simple && v == loop.vertices.front () && loop.vertices.size () >= 3;
-    loops.push_back (std::move (loop));
-  }
-  return loops;
-}
-
-// The area of the triangles connected to triangle \a seed through edges.
-double componentArea (const TriangleSet &tris, const std::vector<Eigen::Vector3f> &vertex, std::size_t seed)
-{
-  std::vector<char> seen (tris.size (), 0);
-  std::vector<std::size_t> stack = {seed};
-  seen[seed] = 1;
-  double area = 0.0;
-  while (!stack.empty ())
-  {
-    const std::size_t t = stack.back ();
-    stack.pop_back ();
-    area += 0.5 * areaNormal (tris[t], vertex).norm ();
-    for (int e = 0; e < 3; ++e)
-      for (const auto u : tris.onEdge (tris[t][e], tris[t][(e + 1) % 3]))
-        if (!seen[u])
-        {
-          seen[u] = 1;
-          stack.push_back (u);
-        }
-  }
-  return area;
-}
-
-// A hole or the border of an open surface? Walked against its triangles, a hole's loop turns with the surface's
-// normal (its filling faces the way its neighbours do); the outer border of an open patch turns against it, and
-// filling it would fold a second sheet over the patch. A border also spans much of its surface (a flat patch's
-// the whole area, a half cylinder's 2 / pi of it), so a loop that turns against the surface but spans under a
-// tenth of its component is a hole in a bend (measured on the dragon: one such loop of 18 edges, spanning 0.4 %
-// of the body). \a facing gets the neighbours' summed area normals.
-bool turnsLikeAHole (const std::vector<int> &loop, const TriangleSet &tris, const std::vector<Eigen::Vector3f> &vertex,
-                     Eigen::Vector3f &facing)
-{
-  Eigen::Vector3f turn = Eigen::Vector3f::Zero ();
-  facing = Eigen::Vector3f::Zero ();
-  std::size_t any = tris.size ();
-  for (std::size_t i = 0; i < loop.size (); ++i)
-  {
-    const int a = loop[i], b = loop[(i + 1) % loop.size ()];
-    turn += vertex[a].cross (vertex[b]);
-    for (const auto t : tris.onEdge (a, b))
-    {
-      facing += areaNormal (tris[t], vertex);
-      any = t;
-    }
-  }
-  if (loop.size () <= kAlwaysHoleEdges || turn.dot (facing) > 0.0f)
-    return true;
-  return any < tris.size () && 0.5 * turn.norm () < 0.1 * componentArea (tris, vertex, any);
-}
-
-// The triangle t with edge a-b as its first edge, in its own direction (a, b, c), or false if it has no a -> b.
-bool rotateToEdge (const Triangle &t, int a, int b, Triangle &out)
-{
-  for (int e = 0; e < 3; ++e)
-    if (t[e] == a && t[(e + 1) % 3] == b)
-    {
-      out = {a, b, t[(e + 2) % 3]};
-      return true;
-    }
-  return false;
-}
-
-float angleAt (const Eigen::Vector3f &apex, const Eigen::Vector3f &p, const Eigen::Vector3f &q)
-{
-  const Eigen::Vector3f u = p - apex, v = q - apex;
-  return std::atan2 (u.cross (v).norm (), u.dot (v));
-}
-
-// Large holes subdivided to the surrounding density (after Liepa 2003, own implementation): a fill triangle is
-// split at its centroid while the centroid is farther than the local edge length / sqrt 2 from each of its
-// corners, the local edge length of a new vertex being the mean of the triangle's corners' and that of a loop
-// vertex the mean length of its edges outside the fill; after each round the fill's interior edges are flipped
-// until every one is locally Delaunay (opposite angles summing to at most pi). The new vertices then relax to the
-// mean of their neighbours (umbrella fairing, the loop held fixed), so the patch spans the hole smoothly instead
-// of lying in the plane of its first ears. \a patch: the fill's triangles; grows with the new ones.
-void refineFill (TriangleSet &tris, std::vector<Eigen::Vector3f> &vertex, std::vector<Eigen::Vector3f> &vertex_normal,
-                 std::vector<std::size_t> &patch, const std::vector<int> &loop)
-{
-  std::unordered_map<int, float> scale;  // local edge length
-  std::vector<char> in_patch (tris.size (), 0);
-  for (const auto t : patch)
-    in_patch[t] = 1;
-  auto inPatch = [&] (std::size_t t) { return t < in_patch.size () && in_patch[t]; };
-  for (const int v : loop)
-  {
-    float sum = 0.0f;
-    int count = 0;
-    for (const auto t : tris.atVertex (v))
-      if (!inPatch (t))
-        for (int e = 0; e < 3; ++e)
-          if (tris[t][e] == v)
-          {
-            // Each edge at v is seen from both of its triangles: counted twice, the mean is the same.
-            sum += (vertex[tris[t][(e + 1) % 3]] - vertex[v]).norm () + (vertex[tris[t][(e + 2) % 3]] - vertex[v]).norm ();
-            count += 2;
-          }
-    if (count == 0)
-      return;  // a loop vertex with no triangle outside the fill: no density to match
-    scale[v] = sum / static_cast<float> (count);
-  }
-  // A fill across a crease is left as it is: new vertices there would be faired onto the chord between the two
-  // faces, off the surface (measured: a box hole next to an edge got a vertex 1.3 % of the diagonal inside the
-  // box). Along the loop, the faces outside the fill turn gradually on a smooth part and jump at a crease.
-  std::vector<Eigen::Vector3f> outside (loop.size (), Eigen::Vector3f::Zero ());
-  for (std::size_t i = 0; i < loop.size (); ++i)
-    for (const auto t : tris.onEdge (loop[i], loop[(i + 1) % loop.size ()]))
-      if (!inPatch (t))
-        outside[i] = areaNormal (tris[t], vertex).normalized ();
-  for (std::size_t i = 0; i < loop.size (); ++i)
-    if (outside[i].dot (outside[(i + 1) % loop.size ()]) < kCreaseCos)
-      return;
-  auto addToPatch = [&] (const Triangle &tri) {
-    const std::size_t t = tris.add (tri);
-    in_patch.resize (tris.size (), 0);
-    in_patch[t] = 1;
-    patch.push_back (t);
-    return t;
-  };
-  // Flips interior edge a-b of the patch when it is not locally Delaunay; returns whether it did.
-  auto relax = [&] (int a, int b) {
-    const std::vector<std::size_t> on = tris.onEdge (a, b);
-    if (on.size () != 2 || !inPatch (on[0]) || !inPatch (on[1]))
-      return false;
-    Triangle t1, t2;
-    std::size_t s1 = on[0], s2 = on[1];
-    if (!rotateToEdge (tris[s1], a, b, t1))
-      std::swap (s1, s2);
-    if (!rotateToEdge (tris[s1], a, b, t1) || !rotateToEdge (tris[s2], b, a, t2))
-      return false;
-    const int c = t1[2], d = t2[2];
-    if (c == d || !tris.onEdge (c, d).empty ())
-      return false;
-    if (angleAt (vertex[c], vertex[a], vertex[b]) + angleAt (vertex[d], vertex[a], vertex[b]) <= kPi + 1e-4f)
-      return false;
-    tris.kill (s1);
-    tris.kill (s2);
-    addToPatch ({a, d, c});
-    addToPatch ({d, b, c});
-    return true;
-  };
-  auto relaxAll = [&] {
-    for (int pass = 0; pass < 20; ++pass)
-    {
-      bool flipped = false;
-      const std::vector<std::size_t> current = patch;
-      for (const auto t : current)
-        if (tris.alive (t))
-          for (int e = 0; e < 3 && tris.alive (t); ++e)
-            flipped = relax (tris[t][e], tris[t][(e + 1) % 3]) || flipped;
-      if (!flipped)
-        return;
-    }
-  };
-
-  const std::size_t first_new = vertex.size ();
-  const float sqrt2 = std::sqrt (2.0f);
-  for (int round = 0; round < 30; ++round)
-  {
-    bool split = false;
-    const std::vector<std::size_t> current = patch;
-    for (const auto t : current)
-    {
-      if (!tris.alive (t))
-        continue;
-      const Triangle tri = tris[t];
-      const Eigen::Vector3f centre = (vertex[tri[0]] + vertex[tri[1]] + vertex[tri[2]]) / 3.0f;
-      const float centre_scale = (scale[tri[0]] + scale[tri[1]] + scale[tri[2]]) / 3.0f;
-      bool large = true;
-      for (const int v : tri)
-      {
-        const float d = sqrt2 * (centre - vertex[v]).norm ();
-        large = large && d > centre_scale && d > scale[v];
-      }
-      if (!large)
-        continue;
-      const int nv = static_cast<int> (vertex.size ());
-      vertex.push_back (centre);
-      vertex_normal.push_back (areaNormal (tri, vertex).normalized ());
-      tris.addVertex ();
-      scale[nv] = centre_scale;
-      tris.kill (t);
-      for (int e = 0; e < 3; ++e)
-        addToPatch ({tri[e], tri[(e + 1) % 3], nv});
-      for (int e = 0; e < 3; ++e)
-        relax (tri[e], tri[(e + 1) % 3]);
-      split = true;
-    }
-    if (!split)
-      break;
-    relaxAll ();
-  }
-  if (vertex.size () == first_new)
-    return;
-
-  // Umbrella fairing of the new vertices (Jacobi: the result does not depend on their order).
-  std::vector<std::vector<int>> ring (vertex.size () - first_new);
-  for (const auto t : patch)
-    if (tris.alive (t))
-      for (int e = 0; e < 3; ++e)
-      {
-        const int v = tris[t][e], w = tris[t][(e + 1) % 3];
-        if (v >= static_cast<int> (first_new))
-          ring[v - first_new].push_back (w);
-        if (w >= static_cast<int> (first_new))
-          ring[w - first_new].push_back (v);
-      }
-  std::vector<Eigen::Vector3f> next (ring.size ());
-  for (int it = 0; it < 50; ++it)
-  {
-    for (std::size_t i = 0; i < ring.size (); ++i)
-    {
-      Eigen::Vector3f sum = Eigen::Vector3f::Zero ();
-      for (const int w : ring[i])
-        sum += vertex[w];
-      next[i] = ring[i].empty () ? vertex[first_new + i] : Eigen::Vector3f (sum / static_cast<float> (ring[i].size ()));
-    }
-    for (std::size_t i = 0; i < ring.size (); ++i)
-      vertex[first_new + i] = next[i];
-  }
-  for (const auto t : patch)
-    if (tris.alive (t))
-      for (const int v : tris[t])
-        if (v >= static_cast<int> (first_new))
-          vertex_normal[v] = areaNormal (tris[t], vertex).normalized ();
-}
-
-// Each point's sphere: the one whose centre (3 floats each in \a centres) is nearest, within \a r_max; -1 for none.
-std::vector<int> nearestCentres (const std::vector<Eigen::Vector3f> &points, std::vector<float> centres, float r_max)
-{
-  const std::size_t m = centres.size () / 3;
-  std::vector<int> label (points.size (), -1);
-  // Each point belongs to the sphere whose centre is nearest: the Voronoi diagram of the centres, restricted to
-  // the sampled surface. (A power diagram, |p - c|^2 - r^2, let the large spheres of flat faces swallow the
-  // cells of the small ones along the edges: measured on a noisy box, 111 boundary edges left against 324.)
-  {
-    // One batched nearest-centre query per point (a radius query of the largest sphere's radius per point took
-    // most of the mesher's time on large flat parts, where many centres fall within it).
-    flann::Matrix<float> data (centres.data (), m, 3);
-    flann::KDTreeSingleIndex<flann::L2_Simple<float>> index (data, flann::KDTreeSingleIndexParams (15, false));
-    index.buildIndex ();
-    flann::SearchParams params (flann::FLANN_CHECKS_UNLIMITED);
-    params.cores = threadCount (0);
-    std::vector<float> query (3 * points.size ());
-    for (std::size_t i = 0; i < points.size (); ++i)
-      std::copy (points[i].data (), points[i].data () + 3, &query[3 * i]);
-    std::vector<float> d2 (points.size ());
-    flann::Matrix<float> queries (query.data (), points.size (), 3);
-    flann::Matrix<int> nearest (label.data (), points.size (), 1);
-    flann::Matrix<float> distances (d2.data (), points.size (), 1);
-    index.knnSearch (queries, nearest, distances, 1, params);
-    for (std::size_t i = 0; i < points.size (); ++i)
-      if (!(d2[i] <= r_max * r_max))
-        label[i] = -1;
-  }
-  return label;
-}
-
-// The spheres' neighbour graph (sorted lists), with one diagonal of every four-cell quad dropped.
-std::vector<std::vector<int>> sphereNeighbours (const std::vector<Eigen::Vector3f> &points, const std::vector<int> &label,
-                                                const std::vector<Eigen::Vector3f> &vertex)
-{
-  const int m = static_cast<int> (vertex.size ());
-  // Spheres are neighbours when neighbouring points belong to them; the triangles are the graph's 3-cycles.
-  std::vector<std::vector<int>> adjacent (m);
-  {
-    std::vector<float> xyz;
-    xyz.reserve (3 * points.size ());
-    for (const auto &p : points)
-      xyz.insert (xyz.end (), {p.x (), p.y (), p.z ()});
-    forEachNearestNeighbours (xyz, 6, 0, [&] (std::size_t u, const int *nb, const float *, int count) {
-      for (int j = 0; j < count; ++j)
-      {
-        const int a = label[u], b = label[nb[j]];
-        if (a >= 0 && b >= 0 && a != b)
-        {
-          adjacent[a].push_back (b);
-          adjacent[b].push_back (a);
-        }
-      }
-    });
-    for (auto &list : adjacent)
-    {
-      std::sort (list.begin (), list.end ());
-      list.erase (std::unique (list.begin (), list.end ()), list.end ());
-    }
-  }
-  // Where four cells meet at a point both diagonals of their quad are neighbours (a K4 in the graph), and the
-  // four 3-cycles fold over each other. Drop each K4's longest edge, which is a diagonal, until none is left.
-  auto connected = [&] (int a, int b) { return std::binary_search (adjacent[a].begin (), adjacent[a].end (), b); };
-  auto disconnect = [&] (int a, int b) {
-    adjacent[a].erase (std::lower_bound (adjacent[a].begin (), adjacent[a].end (), b));
-    adjacent[b].erase (std::lower_bound (adjacent[b].begin (), adjacent[b].end (), a));
-  };
-  for (bool changed = true; changed;)
-  {
-    changed = false;
-    for (int a = 0; a < m; ++a)
-      for (std::size_t ib = 0; ib < adjacent[a].size (); ++ib)
-      {
-        const int b = adjacent[a][ib];
-        if (b < a)
-          continue;
-        std::vector<int> common;
-        std::set_intersection (adjacent[a].begin (), adjacent[a].end (), adjacent[b].begin (), adjacent[b].end (),
-                               std::back_inserter (common));
-        for (std::size_t i = 0; i < common.size () && !changed; ++i)
-          for (std::size_t j = i + 1; j < common.size () && !changed; ++j)
-          {
-            const int c = common[i], d = common[j];
-            if (!connected (c, d))
-              continue;
-            const int q[4] = {a, b, c, d};
-            int ea = a, eb = b;
-            float longest = -1.0f;
-            for (int x = 0; x < 4; ++x)
-              for (int y = x + 1; y < 4; ++y)
-              {
-                const float len = (vertex[q[x]] - vertex[q[y]]).squaredNorm ();
-                if (len > longest)
-                {
-                  longest = len;
-                  ea = q[x];
-                  eb = q[y];
-                }
-              }
-            disconnect (ea, eb);
-            changed = true;
-          }
-        if (changed)
-          break;
-      }
-  }
-  return adjacent;
-}
-
-// The triangles: the 3-cycles of the graph.
-std::vector<Triangle> threeCycles (const std::vector<std::vector<int>> &adjacent)
-{
-  const int m = static_cast<int> (adjacent.size ());
-  std::vector<Triangle> candidates;
-  for (int a = 0; a < m; ++a)
-    for (const int b : adjacent[a])
-      if (b > a)
-        for (const int c : adjacent[b])
-          if (c > b && std::binary_search (adjacent[a].begin (), adjacent[a].end (), c))
-            candidates.push_back ({a, b, c});
-  return candidates;
-}
-
-// The steps of meshSphereCover after the graph, on its candidate triangles: cleanup to a manifold (16)-(18),
-// orientation, folds, holes, creases, self-intersections, outward facing, fragments, and the output.
-class CoverRepair
-{
-public:
-  CoverRepair (std::vector<Eigen::Vector3f> vertices, std::vector<Eigen::Vector3f> normals, std::vector<Triangle> candidates,
-               const CoverMeshOptions &options, CoverMesh &result)
-    : o (options), mesh (result), vertex (std::move (vertices)), vertex_normal (std::move (normals)),
-      tris (std::move (candidates), vertex.size ())
-  {
-    // Vertices on one crease line can form 3-cycles of no area: never a face.
-    {
-      Eigen::Vector3f lo = vertex[0], hi = vertex[0];
-      for (const auto &p : vertex)
-      {
-        lo = lo.cwiseMin (p);
-        hi = hi.cwiseMax (p);
-      }
-      diagonal2 = (hi - lo).squaredNorm ();
-    }
-  }
-
+  RestrictedDelaunay (const SphereCover &cover, const std::vector<CoverSphere> &spheres, const CoverMeshOptions &o,
+                      CoverMesh &result);
   void run ();
 
 private:
-  bool degenerate (const Triangle &t) const { return areaNormal (t, vertex).norm () <= 1e-10f * diagonal2; }
-  // (16)-(17): D of a triangle = the worst |n(i) . N| over its vertices; (18) its fairness.
-  float normalDeviation (std::size_t t) const;
-  bool worse (std::size_t s, std::size_t t) const;  // rejected rings first, then the less fair
-  void cleanup ();
-  void orient ();
-  void removeFolds ();
-  void fillHoles ();
+  struct Star
+  {
+    std::vector<int> tets;
+    std::vector<int> component;  // per tet of the star, through faces at the vertex and equal labels
+    std::vector<char> component_inside;
+    std::vector<std::pair<int, int>> edge_faces;  // (other vertex, surface faces on the edge to it)
+    std::vector<std::pair<int, int>> faces;       // the real surface faces at v, by their other two vertices
+    bool manifold = true;
+  };
+
+  bool real (int v) const { return !dt.isBoundingVertex (v); }
+  int boundingCount (int t) const;
+  int addVertex (const Eigen::Vector3f &position, const Eigen::Vector3f &normal, float radius);
+  void orientNormals (const std::vector<CoverSphere> &spheres, const std::vector<int> &ids);
+  void orientPoints ();
+  /** Hoppe's signed distance at x: the mean over the nearest shrunk points of their oriented planes' (scratch
+    * \a near). */
+  double signedDistance (const Eigen::Vector3d &x, std::vector<int> &near) const;
+  bool fillVertex (int triangle, Eigen::Vector3f &vertex) const;
+  void label ();
+  void carve ();
+  void star (int v, Star &s) const;
+  void ringQuality (int v, const Star &s, float &deviation, float &fairness) const;
+  std::vector<int> edgeSectors (int v, int w, std::vector<std::vector<int>> &sectors) const;
+  void makeManifold ();
+  void dropSmallComponents ();
+  void extract ();
+  void measure ();
+  std::size_t refine ();
+  void classifyUnsampled ();
+  void openUnsampled ();
   void sharpen ();
-  void removeIntersections ();
-  void faceOutward ();
-  void dropFragments ();
-  void reportOpenLoops ();
   void output ();
 
+  const SphereCover &cover;
+  const std::vector<Eigen::Vector3f> &points;
   const CoverMeshOptions &o;
   CoverMesh &mesh;
-  std::vector<Eigen::Vector3f> vertex, vertex_normal;
-  TriangleSet tris;
-  float diagonal2 = 0.0f;
-  std::vector<int> component;  // per triangle, from orient ()
-  int components = 0;
+  Eigen::Vector3d box_lo, box_hi;       // the points' bounding box, grown by a tenth of its diagonal
+  DelaunayTetrahedralisation dt;
+  float far = 0.0f;                      // the distance beyond which a point is unexplained
+  std::vector<Eigen::Vector3f> normal;   // per DT vertex, oriented (bounding vertices: zero)
+  std::vector<float> radius;             // per DT vertex, its sphere's
+  std::vector<float> fill_scale;         // per DT vertex made in a fill, the edge length it was made for
+  std::vector<char> inside, fixed;       // per tetrahedron
+  std::vector<std::uint8_t> flips;
+  std::vector<float> cost;               // of changing a tetrahedron's label
+  std::vector<float> vote;               // the label's evidence, in [-1, 1]: negative inside
+  std::vector<Eigen::Vector3f> point_normal;  // per point, oriented as its surest nearby vertex
+  mutable std::vector<int> star_mark;    // per tetrahedron: index in the star being analysed, or -1
+  // The surface: triangles over DT vertex ids; those through a bounding vertex are not kept but their real
+  // edges are the open border.
+  std::vector<Triangle> tris;
+  std::unordered_map<std::uint64_t, char> border_edges;
+  enum TriangleState : char { kSampled, kFill, kRemoved };
+  std::vector<char> tri_state;           // per triangle, from classifyUnsampled
+  std::vector<int> tri_tet;              // per triangle: the inside tetrahedron, times 4, plus the face
+  std::unordered_map<std::uint64_t, std::vector<int>> on_edge;  // triangles on each edge
+  std::vector<float> point_distance;     // per point, to the surface
+  std::vector<int> point_triangle;       // nearest triangle, or -1
+  std::vector<Eigen::Vector3f> vertex_out;
 };
 
-float CoverRepair::normalDeviation (std::size_t t) const
+RestrictedDelaunay::RestrictedDelaunay (const SphereCover &c, const std::vector<CoverSphere> &spheres,
+                                        const CoverMeshOptions &options, CoverMesh &result)
+  : cover (c), points (c.points ()), o (options), mesh (result),
+    box_lo ([&] {
+      Eigen::Vector3d lo = points[0].cast<double> ();
+      for (const auto &p : points)
+        lo = lo.cwiseMin (p.cast<double> ());
+      return lo;
+    } ()),
+    box_hi ([&] {
+      Eigen::Vector3d hi = points[0].cast<double> ();
+      for (const auto &p : points)
+        hi = hi.cwiseMax (p.cast<double> ());
+      return hi;
+    } ()),
+    dt ([&] {
+      const Eigen::Vector3d margin = Eigen::Vector3d::Constant (0.05 * (box_hi - box_lo).norm () + 1e-30);
+      return DelaunayTetrahedralisation (box_lo - margin, box_hi + margin);
+    } ())
 {
-  const Eigen::Vector3f n = areaNormal (tris[t], vertex).normalized ();
-  float d = 1.0f;
-  for (const int v : tris[t])
-    d = std::min (d, std::abs (n.dot (vertex_normal[v])));
-  return d;
+  const Eigen::Vector3d grow = Eigen::Vector3d::Constant (0.1 * (box_hi - box_lo).norm ());
+  box_lo -= grow;
+  box_hi += grow;
+  far = kFarTolerances * cover.tolerance ();
+  normal.assign (DelaunayTetrahedralisation::kBoundingVertices, Eigen::Vector3f::Zero ());
+  radius.assign (DelaunayTetrahedralisation::kBoundingVertices, 0.0f);
+  fill_scale.assign (DelaunayTetrahedralisation::kBoundingVertices, 0.0f);
+  std::vector<int> ids;
+  ids.reserve (spheres.size ());
+  for (const auto &s : spheres)
+    ids.push_back (addVertex (s.vertex, s.normal, s.radius));
+  orientNormals (spheres, ids);
 }
 
-bool CoverRepair::worse (std::size_t s, std::size_t t) const
+int RestrictedDelaunay::boundingCount (int t) const
 {
-  const bool rs = normalDeviation (s) < 0.8f, rt = normalDeviation (t) < 0.8f;
-  if (rs != rt)
-    return rs;
-  return fairness (tris[s], vertex) > fairness (tris[t], vertex);
+  int count = 0;
+  for (const int v : dt.tet (t))
+    count += dt.isBoundingVertex (v);
+  return count;
 }
 
-void CoverRepair::cleanup ()
+int RestrictedDelaunay::addVertex (const Eigen::Vector3f &position, const Eigen::Vector3f &n, float reach)
 {
-  for (int pass = 0; pass < 3; ++pass)
+  const int before = dt.vertexCount ();
+  const int v = dt.insert (position.cast<double> ());
+  if (v >= before)
   {
-    // Edges with more than two triangles keep the two best.
-    for (const auto &entry : tris.edges ())
+    normal.push_back (n);
+    radius.push_back (reach);
+    fill_scale.push_back (0.0f);
+  }
+  return v;
+}
+
+// Hoppe's orientation over the spheres that intersect (the paper's connectivity): a spanning tree that takes
+// the pairs whose relative orientation is surest first (sameFacing). Each connected group starts from its
+// vertex farthest along x, facing away from the group's centroid.
+void RestrictedDelaunay::orientNormals (const std::vector<CoverSphere> &spheres, const std::vector<int> &ids)
+{
+  const int n = dt.vertexCount ();
+  std::vector<int> sphere_of (n, -1);
+  for (std::size_t s = 0; s < ids.size (); ++s)
+    if (sphere_of[ids[s]] < 0)
+      sphere_of[ids[s]] = static_cast<int> (s);
+  // Delaunay edges between vertices whose spheres intersect.
+  std::vector<std::uint64_t> keys;
+  for (int t = 0; t < dt.tetCapacity (); ++t)
+    if (dt.alive (t))
+      for (int i = 0; i < 4; ++i)
+        for (int j = i + 1; j < 4; ++j)
+        {
+          const int a = dt.tet (t)[i], b = dt.tet (t)[j];
+          if (real (a) && real (b))
+            keys.push_back (edgeKey (a, b));
+        }
+  std::sort (keys.begin (), keys.end ());
+  keys.erase (std::unique (keys.begin (), keys.end ()), keys.end ());
+  std::vector<std::vector<std::pair<float, int>>> adjacent (n);
+  std::vector<std::pair<float, int>> shortest (n, {std::numeric_limits<float>::infinity (), -1});
+  for (const auto key : keys)
+  {
+    const int a = static_cast<int> (key >> 32), b = static_cast<int> (key & 0xffffffffu);
+    const Eigen::Vector3f d = dt.position (b).cast<float> () - dt.position (a).cast<float> ();
+    const float length = d.norm ();
+    if (!(length > 0.0f))
+      continue;
+    const float weight = 2.0f - std::abs (sameFacing (normal[a], normal[b], d / length));
+    const CoverSphere &sa = spheres[sphere_of[a]], &sb = spheres[sphere_of[b]];
+    const bool intersect = (points[sa.centre] - points[sb.centre]).norm () <= sa.radius + sb.radius;
+    if (intersect)
     {
-      std::vector<std::size_t> on;
-      for (const auto t : entry.second)
-        if (tris.alive (t))
-          on.push_back (t);
-      if (on.size () <= 2)
-        continue;
-      std::sort (on.begin (), on.end (), [&] (std::size_t s, std::size_t t) { return worse (t, s); });
-      for (std::size_t j = 2; j < on.size (); ++j)
-        tris.kill (on[j]);
+      adjacent[a].push_back ({weight, b});
+      adjacent[b].push_back ({weight, a});
     }
-    // A vertex keeps one fan: of the groups of its triangles connected through edges at the vertex, the
-    // largest (ties: the fairest).
-    for (int v = 0; v < static_cast<int> (vertex.size ()); ++v)
+    if (length < shortest[a].first)
+      shortest[a] = {length, b};
+    if (length < shortest[b].first)
+      shortest[b] = {length, a};
+  }
+  // A vertex whose sphere meets no other's is tied to its nearest Delaunay neighbour.
+  for (int v = DelaunayTetrahedralisation::kBoundingVertices; v < n; ++v)
+    if (adjacent[v].empty () && shortest[v].second >= 0)
     {
-      const std::vector<std::size_t> around = tris.atVertex (v);
+      adjacent[v].push_back ({1.0f, shortest[v].second});
+      adjacent[shortest[v].second].push_back ({1.0f, v});
+    }
+
+  // Groups, their centroids, and Prim's tree from each group's seed.
+  std::vector<int> group (n, -1);
+  std::vector<Eigen::Vector3d> centroid;
+  for (int v = DelaunayTetrahedralisation::kBoundingVertices; v < n; ++v)
+  {
+    if (group[v] >= 0)
+      continue;
+    const int g = static_cast<int> (centroid.size ());
+    Eigen::Vector3d sum = Eigen::Vector3d::Zero ();
+    std::size_t count = 0;
+    std::vector<int> stack{v};
+    group[v] = g;
+    while (!stack.empty ())
+    {
+      const int u = stack.back ();
+      stack.pop_back ();
+      sum += dt.position (u);
+      ++count;
+      for (const auto &[w, x] : adjacent[u])
+        if (group[x] < 0)
+        {
+          group[x] = g;
+          stack.push_back (x);
+        }
+    }
+    centroid.push_back (sum / static_cast<double> (count));
+  }
+  if (std::getenv ("BM_DEBUG"))
+    std::fprintf (stderr, "orientation groups %zu over %d vertices, %zu edges\n", centroid.size (), n - 4, keys.size ());
+  std::vector<int> by_x;
+  for (int v = DelaunayTetrahedralisation::kBoundingVertices; v < n; ++v)
+    by_x.push_back (v);
+  std::sort (by_x.begin (), by_x.end (), [&] (int a, int b) {
+    const double xa = dt.position (a).x (), xb = dt.position (b).x ();
+    return xa != xb ? xa > xb : a < b;
+  });
+  std::vector<char> done (n, 0);
+  using Entry = std::tuple<float, int, int>;  // weight, vertex, from
+  for (const int seed : by_x)
+  {
+    if (done[seed])
+      continue;
+    const Eigen::Vector3f away = (dt.position (seed) - centroid[group[seed]]).cast<float> ();
+    if (normal[seed].dot (away) < 0.0f || (normal[seed].dot (away) == 0.0f && normal[seed].x () < 0.0f))
+      normal[seed] = -normal[seed];
+    std::priority_queue<Entry, std::vector<Entry>, std::greater<Entry>> queue;
+    done[seed] = 1;
+    for (const auto &[w, x] : adjacent[seed])
+      queue.push ({w, x, seed});
+    while (!queue.empty ())
+    {
+      const auto [w, v, from] = queue.top ();
+      queue.pop ();
+      if (done[v])
+        continue;
+      done[v] = 1;
+      const Eigen::Vector3f d = (dt.position (v) - dt.position (from)).cast<float> ();
+      if (sameFacing (normal[from], normal[v], d.normalized ()) < 0.0f)
+        normal[v] = -normal[v];
+      for (const auto &[wx, x] : adjacent[v])
+        if (!done[x])
+          queue.push ({wx, x, v});
+    }
+  }
+}
+
+// Inside or outside: where the circumcentre lies against the tangent planes of the tetrahedron's vertices (its
+// nearest vertices, the sphere being empty): Hoppe's signed distance at the dual Voronoi vertex. The cost of
+// changing a label is the same test at the centroid, relative to the tetrahedron's size: near zero for flat
+// tetrahedra lying in the surface, whose label only picks a diagonal.
+double RestrictedDelaunay::signedDistance (const Eigen::Vector3d &x, std::vector<int> &near) const
+{
+  // Far outside the points a kd-tree query visits most of the tree; the side is the same at the margin of
+  // their box.
+  const Eigen::Vector3d q = x.cwiseMax (box_lo).cwiseMin (box_hi);
+  cover.nearest (q.cast<float> (), kVoters, near, kVoterSlack);
+  double sum = 0.0;
+  for (const int j : near)
+    sum += point_normal[j].cast<double> ().dot (q - points[j].cast<double> ());
+  return near.empty () ? 0.0 : sum / static_cast<double> (near.size ());
+}
+
+// Each shrunk point's normal faces as the one of its four nearest vertices whose relative orientation is surest.
+void RestrictedDelaunay::orientPoints ()
+{
+  std::vector<float> xyz;
+  std::vector<int> ids;
+  for (int v = DelaunayTetrahedralisation::kBoundingVertices; v < dt.vertexCount (); ++v)
+  {
+    const Eigen::Vector3f p = dt.position (v).cast<float> ();
+    xyz.insert (xyz.end (), {p.x (), p.y (), p.z ()});
+    ids.push_back (v);
+  }
+  std::vector<float> query;
+  query.reserve (3 * points.size ());
+  for (const auto &p : points)
+    query.insert (query.end (), {p.x (), p.y (), p.z ()});
+  constexpr int k = 4;
+  std::vector<int> nearest;
+  std::vector<float> d2;
+  nearestTargets (xyz, query, k, o.threads, nearest, d2);
+  const auto &given = cover.normals ();
+  point_normal.resize (points.size ());
+#pragma omp parallel for schedule(static) num_threads(threadCount (o.threads))
+  for (std::size_t i = 0; i < points.size (); ++i)
+  {
+    float best = -1.0f, facing = 1.0f;
+    for (int j = 0; j < k; ++j)
+    {
+      const int u = nearest[i * k + j];
+      if (u < 0)
+        continue;
+      const int v = ids[u];
+      const Eigen::Vector3f d = points[i] - dt.position (v).cast<float> ();
+      const float length = d.norm ();
+      const float same = sameFacing (normal[v], given[i], length > 0.0f ? Eigen::Vector3f (d / length) : Eigen::Vector3f::Zero ());
+      if (std::abs (same) > best)
+      {
+        best = std::abs (same);
+        facing = same;
+      }
+    }
+    point_normal[i] = facing < 0.0f ? Eigen::Vector3f (-given[i]) : given[i];
+  }
+}
+
+void RestrictedDelaunay::label ()
+{
+  const int m = dt.tetCapacity ();
+  inside.assign (m, 0);
+  fixed.assign (m, 0);
+  flips.assign (m, 0);
+  cost.assign (m, 0.0f);
+  vote.assign (m, 0.0f);
+  star_mark.assign (m, -1);
+#pragma omp parallel for schedule(static) num_threads(threadCount (o.threads))
+  for (int t = 0; t < m; ++t)
+  {
+    if (!dt.alive (t))
+      continue;
+    const auto &q = dt.tet (t);
+    const int bounding = boundingCount (t);
+    if (bounding >= 3)
+      continue;  // its circumsphere is the bounding vertices': its vote would say nothing
+    const Eigen::Vector3d c = dt.circumcentre (t);
+    Eigen::Vector3d centroid = Eigen::Vector3d::Zero ();
+    double f = 0.0, g = 0.0, longest = 0.0, circumradius = 0.0;
+    thread_local std::vector<int> near;
+    int count = 0;
+    for (int i = 0; i < 4; ++i)
+      if (real (q[i]))
+        centroid += dt.position (q[i]);
+    centroid /= static_cast<double> (4 - bounding);
+    for (int i = 0; i < 4; ++i)
+    {
+      if (!real (q[i]))
+        continue;
+      const Eigen::Vector3d p = dt.position (q[i]), n = normal[q[i]].cast<double> ();
+      f += n.dot (c - p);
+      g += n.dot (centroid - p);
+      circumradius = std::max (circumradius, (c - p).norm ());
+      for (int j = i + 1; j < 4; ++j)
+        if (real (q[j]))
+          longest = std::max (longest, (dt.position (q[j]) - p).norm ());
+      ++count;
+    }
+    // The side of the surface the circumcentre is on, from the shrunk points nearest to it: Hoppe's signed
+    // distance over their oriented tangent planes, more exact than the vertices' own planes extrapolated
+    // (on a torus with 1 % noise and 20 % outliers those made four handles). Beyond a few spheres' reach of
+    // every point (deep inside or outside, where a nearest-point search would visit most of the points) the
+    // vertices' planes, which are those of the nearest vertices, decide.
+    const float reach = 2.0f * std::max ({radius[q[0]], radius[q[1]], radius[q[2]], radius[q[3]]});
+    if (c.allFinite () && bounding == 0)
+    {
+      cover.nearestWithin (c.cast<float> (), kVoters, reach, near);
+      if (!near.empty ())
+      {
+        double sum = 0.0;
+        for (const int j : near)
+          sum += point_normal[j].cast<double> ().dot (c - points[j].cast<double> ());
+        f = sum / static_cast<double> (near.size ()) * count;
+      }
+    }
+    inside[t] = f < 0.0;
+    vote[t] = static_cast<float> (f / (count * std::max (circumradius, 1e-300)));
+    cost[t] = bounding ? 10.0f : static_cast<float> (std::abs (g) / (count * std::max (longest, 1e-300)));
+  }
+  // Where the circumcentre lies almost in every vertex's tangent plane the vote says nothing (measured: a
+  // tetrahedron over a box's top face, its three vertices on the face's edges with the side faces' normals,
+  // voted inside at 0.01): such tetrahedra take the label their decided neighbours agree on, surest first.
+  std::vector<char> decided (m, 0);
+  std::vector<int> open;
+  for (int t = 0; t < m; ++t)
+    if (dt.alive (t))
+    {
+      decided[t] = std::abs (vote[t]) >= kSureVote;
+      if (!decided[t])
+        open.push_back (t);
+    }
+  for (bool progress = true; progress && !open.empty ();)
+  {
+    progress = false;
+    std::vector<int> still;
+    std::vector<std::pair<int, char>> now;
+    for (const int t : open)
+    {
+      float sum = 0.0f;
+      for (const int u : dt.neighbours (t))
+        if (u >= 0 && decided[u])
+          sum += inside[u] ? -std::max (std::abs (vote[u]), kSureVote) : std::max (std::abs (vote[u]), kSureVote);
+      if (sum != 0.0f)
+        now.push_back ({t, sum < 0.0f});
+      else
+        still.push_back (t);
+    }
+    for (const auto &[t, in] : now)
+    {
+      inside[t] = in;
+      decided[t] = 1;
+      progress = true;
+    }
+    open.swap (still);
+  }
+}
+
+// Outside tetrahedra that the outside (those at the bounding vertices) cannot reach are pockets within the
+// solid: inside.
+void RestrictedDelaunay::carve ()
+{
+  const int m = dt.tetCapacity ();
+  std::vector<char> reached (m, 0);
+  std::vector<int> stack;
+  for (int t = 0; t < m; ++t)
+    if (dt.alive (t) && !inside[t] && boundingCount (t) > 0)
+    {
+      reached[t] = 1;
+      stack.push_back (t);
+    }
+  while (!stack.empty ())
+  {
+    const int t = stack.back ();
+    stack.pop_back ();
+    for (const int u : dt.neighbours (t))
+      if (u >= 0 && !reached[u] && !inside[u])
+      {
+        reached[u] = 1;
+        stack.push_back (u);
+      }
+  }
+  for (int t = 0; t < m; ++t)
+    if (dt.alive (t) && !inside[t] && !reached[t])
+      inside[t] = 1;
+}
+
+// The tetrahedra around v, their groups (joined through faces at v when their labels agree) and the surface
+// faces on each edge at v. The surface is a disk around v exactly when there is at most one group of each label
+// and every edge has no or two faces.
+void RestrictedDelaunay::star (int v, Star &s) const
+{
+  s.tets.clear ();
+  const int first = dt.tetOf (v);
+  s.tets.push_back (first);
+  auto &mark = star_mark;
+  mark[first] = 0;
+  for (std::size_t i = 0; i < s.tets.size (); ++i)
+  {
+    const int t = s.tets[i];
+    for (int f = 0; f < 4; ++f)
+    {
+      if (dt.tet (t)[f] == v)
+        continue;
+      const int u = dt.neighbours (t)[f];
+      if (u >= 0 && mark[u] < 0)
+      {
+        mark[u] = static_cast<int> (s.tets.size ());
+        s.tets.push_back (u);
+      }
+    }
+  }
+  // Groups by union-find over the faces at v.
+  const int k = static_cast<int> (s.tets.size ());
+  std::vector<int> parent (k);
+  std::iota (parent.begin (), parent.end (), 0);
+  auto root = [&] (int x) {
+    while (parent[x] != x)
+      x = parent[x] = parent[parent[x]];
+    return x;
+  };
+  s.edge_faces.clear ();
+  s.faces.clear ();
+  auto countEdge = [&] (int w) {
+    for (auto &e : s.edge_faces)
+      if (e.first == w)
+      {
+        ++e.second;
+        return;
+      }
+    s.edge_faces.push_back ({w, 1});
+  };
+  for (int i = 0; i < k; ++i)
+  {
+    const int t = s.tets[i];
+    for (int f = 0; f < 4; ++f)
+    {
+      if (dt.tet (t)[f] == v)
+        continue;
+      const int u = dt.neighbours (t)[f];
+      if (u < 0)
+        continue;
+      const int j = mark[u];
+      if (inside[t] == inside[u])
+      {
+        const int a = root (i), b = root (j);
+        if (a != b)
+          parent[a] = b;
+      }
+      else if (inside[t])
+      {
+        int others[2], count = 0;
+        for (int e = 0; e < 4; ++e)
+          if (e != f && dt.tet (t)[e] != v)
+            others[count++] = dt.tet (t)[e];
+        if (real (others[0]) && real (others[1]))
+        {
+          countEdge (others[0]);
+          countEdge (others[1]);
+          s.faces.push_back ({others[0], others[1]});
+        }
+      }
+    }
+  }
+  s.component.assign (k, -1);
+  s.component_inside.clear ();
+  for (int i = 0; i < k; ++i)
+  {
+    const int r = root (i);
+    if (s.component[r] < 0)
+    {
+      s.component[r] = static_cast<int> (s.component_inside.size ());
+      s.component_inside.push_back (inside[s.tets[i]]);
+    }
+    s.component[i] = s.component[r];
+  }
+  for (const int t : s.tets)
+    mark[t] = -1;
+  // The real surface at v (faces through bounding vertices are never kept) must be one fan, open or closed,
+  // with no edge in more than two faces.
+  int fans = static_cast<int> (s.faces.size ());
+  std::vector<int> fan (s.faces.size ());
+  std::iota (fan.begin (), fan.end (), 0);
+  auto top = [&] (int x) {
+    while (fan[x] != x)
+      x = fan[x] = fan[fan[x]];
+    return x;
+  };
+  for (std::size_t a = 0; a < s.faces.size (); ++a)
+    for (std::size_t b = a + 1; b < s.faces.size (); ++b)
+      if (s.faces[a].first == s.faces[b].first || s.faces[a].first == s.faces[b].second ||
+          s.faces[a].second == s.faces[b].first || s.faces[a].second == s.faces[b].second)
+      {
+        const int x = top (static_cast<int> (a)), y = top (static_cast<int> (b));
+        if (x != y)
+        {
+          fan[x] = y;
+          --fans;
+        }
+      }
+  s.manifold = fans <= 1;
+  for (const auto &e : s.edge_faces)
+    s.manifold = s.manifold && e.second <= 2;
+}
+
+// (16)-(18) for the surface faces around v: D = |n(v) . N| of their area-weighted normal, and their fairness
+// sum (l_j / theta_j) / sum (1 / theta_j), l_j the ratio of a face's longest to shortest edge, theta_j its area.
+void RestrictedDelaunay::ringQuality (int v, const Star &s, float &deviation, float &fairness) const
+{
+  Eigen::Vector3d sum = Eigen::Vector3d::Zero ();
+  double weighted = 0.0, weights = 0.0;
+  for (const int t : s.tets)
+  {
+    if (!inside[t])
+      continue;
+    for (int f = 0; f < 4; ++f)
+    {
+      const int u = dt.neighbours (t)[f];
+      if (dt.tet (t)[f] == v || u < 0 || inside[u])
+        continue;
+      const auto &q = dt.tet (t);
+      if (!real (q[kFace[f][0]]) || !real (q[kFace[f][1]]) || !real (q[kFace[f][2]]))
+        continue;
+      const Eigen::Vector3d a = dt.position (q[kFace[f][0]]), b = dt.position (q[kFace[f][1]]),
+                            c = dt.position (q[kFace[f][2]]);
+      const Eigen::Vector3d an = areaNormal (a, b, c);
+      const double area = 0.5 * an.norm ();
+      if (!(area > 0.0))
+        continue;
+      sum += an;
+      const double ab = (b - a).norm (), bc = (c - b).norm (), ca = (a - c).norm ();
+      const double ratio = std::max ({ab, bc, ca}) / std::max (std::min ({ab, bc, ca}), 1e-300);
+      weighted += ratio / area;
+      weights += 1.0 / area;
+    }
+  }
+  deviation = sum.squaredNorm () > 0.0 ? static_cast<float> (std::abs (normal[v].cast<double> ().dot (sum.normalized ()))) : 0.0f;
+  fairness = weights > 0.0 ? static_cast<float> (weighted / weights) : std::numeric_limits<float>::infinity ();
+}
+
+// The tetrahedra around edge v-w in cyclic order, cut into runs of equal label.
+std::vector<int> RestrictedDelaunay::edgeSectors (int v, int w, std::vector<std::vector<int>> &sectors) const
+{
+  std::vector<int> ring;
+  sectors.clear ();
+  // A first tetrahedron with both: search v's star.
+  int first = -1;
+  {
+    std::vector<int> stack{dt.tetOf (v)}, seen{dt.tetOf (v)};
+    while (!stack.empty () && first < 0)
+    {
+      const int t = stack.back ();
+      stack.pop_back ();
+      const auto &q = dt.tet (t);
+      if (std::find (q.begin (), q.end (), w) != q.end ())
+      {
+        first = t;
+        break;
+      }
+      for (int f = 0; f < 4; ++f)
+      {
+        const int u = dt.neighbours (t)[f];
+        if (q[f] != v && u >= 0 && std::find (seen.begin (), seen.end (), u) == seen.end ())
+        {
+          seen.push_back (u);
+          stack.push_back (u);
+        }
+      }
+    }
+  }
+  if (first < 0)
+    return ring;
+  // Walk around the edge: from a tetrahedron, cross one of the two faces that hold v and w, never going back.
+  int previous = -1, t = first;
+  do
+  {
+    ring.push_back (t);
+    const auto &q = dt.tet (t);
+    int next = -1;
+    for (int f = 0; f < 4 && next < 0; ++f)
+      if (q[f] != v && q[f] != w)
+      {
+        const int u = dt.neighbours (t)[f];
+        if (u != previous && u >= 0)
+          next = u;
+      }
+    previous = t;
+    t = next;
+  } while (t >= 0 && t != first && ring.size () < 4096);
+  // Runs of equal label, the last joined to the first when they agree.
+  std::size_t start = 0;
+  while (start < ring.size () && inside[ring[start]] == inside[ring[(start + ring.size () - 1) % ring.size ()]])
+    ++start;
+  if (start == ring.size ())
+    return ring;  // one label all round
+  for (std::size_t i = 0; i < ring.size (); ++i)
+  {
+    const int x = ring[(start + i) % ring.size ()];
+    if (sectors.empty () || inside[sectors.back ().front ()] != inside[x])
+      sectors.emplace_back ();
+    sectors.back ().push_back (x);
+  }
+  return ring;
+}
+
+// Where the boundary is not a disk around a vertex, the labels of some tetrahedra around it change: the
+// candidates are each group of the vertex's star (when its label has several) and each run of tetrahedra
+// around an edge with four or more faces. A candidate that leaves a disk passing (17) is taken first, the
+// cheapest within twice the cheapest such and then the fairest (18); otherwise the cheapest. A tetrahedron
+// changes at most twice; a vertex no candidate mends has its star filled (or emptied, if it reaches the
+// bounding vertices), for good, which ends every loop.
+void RestrictedDelaunay::makeManifold ()
+{
+  const int n = dt.vertexCount ();
+  std::deque<int> queue;
+  std::vector<char> queued (n, 0);
+  for (int v = DelaunayTetrahedralisation::kBoundingVertices; v < n; ++v)
+  {
+    queue.push_back (v);
+    queued[v] = 1;
+  }
+  Star s, trial;
+  std::vector<char> repaired (n, 0), failed (n, 0);
+  auto push = [&] (int t) {
+    for (const int w : dt.tet (t))
+      if (real (w) && !queued[w])
+      {
+        queued[w] = 1;
+        queue.push_back (w);
+      }
+  };
+  while (!queue.empty ())
+  {
+    const int v = queue.front ();
+    queue.pop_front ();
+    queued[v] = 0;
+    for (int attempt = 0; attempt < 12; ++attempt)
+    {
+      star (v, s);
+      if (s.manifold)
+      {
+        failed[v] = 0;
+        break;
+      }
+      repaired[v] = 1;
+      // Candidates.
+      std::vector<std::vector<int>> candidates;
+      {
+        int groups_in = 0, groups_out = 0;
+        for (const char in : s.component_inside)
+          (in ? groups_in : groups_out) += 1;
+        for (std::size_t g = 0; g < s.component_inside.size (); ++g)
+          if ((s.component_inside[g] ? groups_in : groups_out) > 1)
+          {
+            candidates.emplace_back ();
+            for (std::size_t i = 0; i < s.tets.size (); ++i)
+              if (s.component[i] == static_cast<int> (g))
+                candidates.back ().push_back (s.tets[i]);
+          }
+        std::vector<std::vector<int>> sectors;
+        for (const auto &e : s.edge_faces)
+          if (e.second > 2)
+          {
+            edgeSectors (v, e.first, sectors);
+            for (auto &sector : sectors)
+              candidates.push_back (std::move (sector));
+          }
+        // Two fans joined through faces that are not kept (at the bounding vertices): any one tetrahedron.
+        if (candidates.empty ())
+          for (const int t : s.tets)
+            candidates.push_back ({t});
+      }
+      int best = -1;
+      bool best_good = false;
+      float best_cost = std::numeric_limits<float>::infinity (), best_fair = best_cost;
+      std::vector<float> costs (candidates.size ()), fairs (candidates.size ());
+      std::vector<char> goods (candidates.size (), 0);
+      for (std::size_t c = 0; c < candidates.size (); ++c)
+      {
+        float total = 0.0f;
+        bool allowed = true;
+        for (const int t : candidates[c])
+        {
+          allowed = allowed && !fixed[t] && flips[t] < 2;
+          total += cost[t];
+        }
+        costs[c] = allowed ? total : std::numeric_limits<float>::infinity ();
+        if (!allowed)
+          continue;
+        for (const int t : candidates[c])
+          inside[t] = !inside[t];
+        star (v, trial);
+        float deviation = 0.0f, fairness = std::numeric_limits<float>::infinity ();
+        if (trial.manifold)
+          ringQuality (v, trial, deviation, fairness);
+        for (const int t : candidates[c])
+          inside[t] = !inside[t];
+        goods[c] = trial.manifold && deviation >= kMinRingDeviation;
+        fairs[c] = fairness;
+      }
+      float cheapest_good = std::numeric_limits<float>::infinity ();
+      for (std::size_t c = 0; c < candidates.size (); ++c)
+        if (goods[c])
+          cheapest_good = std::min (cheapest_good, costs[c]);
+      for (std::size_t c = 0; c < candidates.size (); ++c)
+      {
+        if (!std::isfinite (costs[c]))
+          continue;
+        if (std::isfinite (cheapest_good))
+        {
+          if (!goods[c] || costs[c] > 2.0f * cheapest_good + 1e-6f)
+            continue;
+          if (!best_good || fairs[c] < best_fair)
+          {
+            best = static_cast<int> (c);
+            best_good = true;
+            best_fair = fairs[c];
+          }
+        }
+        else if (costs[c] < best_cost)
+        {
+          best = static_cast<int> (c);
+          best_cost = costs[c];
+        }
+      }
+      if (best < 0)
+      {
+        // Nothing may change: settle the vertex by filling its star, or emptying it where the bounding
+        // tetrahedron's own are in it, for good.
+        bool reaches_out = false;
+        for (const int t : s.tets)
+          reaches_out = reaches_out || boundingCount (t) > 0;
+        const char target = reaches_out ? 0 : 1;
+        for (const int t : s.tets)
+        {
+          if (fixed[t] && inside[t] != target)
+            continue;  // settled the other way already: left as it is
+          if (inside[t] != target)
+          {
+            inside[t] = target;
+            push (t);
+          }
+          fixed[t] = 1;
+        }
+        failed[v] = 1;
+        continue;
+      }
+      for (const int t : candidates[best])
+      {
+        inside[t] = !inside[t];
+        ++flips[t];
+        push (t);
+      }
+    }
+  }
+  for (int v = DelaunayTetrahedralisation::kBoundingVertices; v < n; ++v)
+  {
+    mesh.repaired_vertices += repaired[v];
+    if (failed[v])
+    {
+      star (v, s);
+      mesh.unrepaired_vertices += !s.manifold;
+    }
+  }
+}
+
+// Components of the inside: a few tetrahedra apart from the solid are noise.
+void RestrictedDelaunay::dropSmallComponents ()
+{
+  const int m = dt.tetCapacity ();
+  std::vector<int> part (m, -1);
+  std::vector<double> area;
+  std::vector<std::size_t> faces;
+  for (int seed = 0; seed < m; ++seed)
+  {
+    if (!dt.alive (seed) || !inside[seed] || part[seed] >= 0)
+      continue;
+    const int c = static_cast<int> (area.size ());
+    area.push_back (0.0);
+    faces.push_back (0);
+    std::vector<int> stack{seed};
+    part[seed] = c;
+    while (!stack.empty ())
+    {
+      const int t = stack.back ();
+      stack.pop_back ();
+      for (int f = 0; f < 4; ++f)
+      {
+        const int u = dt.neighbours (t)[f];
+        if (u >= 0 && inside[u])
+        {
+          if (part[u] < 0)
+          {
+            part[u] = c;
+            stack.push_back (u);
+          }
+          continue;
+        }
+        const auto &q = dt.tet (t);
+        const int a = q[kFace[f][0]], b = q[kFace[f][1]], d = q[kFace[f][2]];
+        if (real (a) && real (b) && real (d))
+        {
+          area[c] += 0.5 * areaNormal (dt.position (a), dt.position (b), dt.position (d)).norm ();
+          ++faces[c];
+        }
+      }
+    }
+  }
+  const double largest = area.empty () ? 0.0 : *std::max_element (area.begin (), area.end ());
+  for (int t = 0; t < m; ++t)
+    if (part[t] >= 0 && (faces[part[t]] < kMinComponentTriangles || area[part[t]] < kMinClosedFragment * largest))
+      inside[t] = 0;
+}
+
+void RestrictedDelaunay::extract ()
+{
+  tris.clear ();
+  tri_tet.clear ();
+  border_edges.clear ();
+  for (int t = 0; t < dt.tetCapacity (); ++t)
+  {
+    if (!dt.alive (t) || !inside[t])
+      continue;
+    for (int f = 0; f < 4; ++f)
+    {
+      const int u = dt.neighbours (t)[f];
+      if (u >= 0 && inside[u])
+        continue;
+      const auto &q = dt.tet (t);
+      const Triangle tri = {q[kFace[f][0]], q[kFace[f][1]], q[kFace[f][2]]};
+      if (real (tri[0]) && real (tri[1]) && real (tri[2]))
+      {
+        tris.push_back (tri);
+        tri_tet.push_back (4 * t + f);
+      }
+      else
+        for (int e = 0; e < 3; ++e)
+          if (real (tri[e]) && real (tri[(e + 1) % 3]))
+            border_edges[edgeKey (tri[e], tri[(e + 1) % 3])] = 1;
+    }
+  }
+}
+
+// Each point's distance to the surface and its nearest triangle, among the triangles of its four nearest
+// vertices.
+void RestrictedDelaunay::measure ()
+{
+  const int n = dt.vertexCount ();
+  std::vector<std::vector<int>> faces_of (n);
+  for (std::size_t t = 0; t < tris.size (); ++t)
+    for (const int v : tris[t])
+      faces_of[v].push_back (static_cast<int> (t));
+  std::vector<int> used;
+  std::vector<float> xyz;
+  for (int v = 0; v < n; ++v)
+    if (!faces_of[v].empty ())
+    {
+      used.push_back (v);
+      const Eigen::Vector3f p = dt.position (v).cast<float> ();
+      xyz.insert (xyz.end (), {p.x (), p.y (), p.z ()});
+    }
+  const std::size_t count = points.size ();
+  point_distance.assign (count, std::numeric_limits<float>::infinity ());
+  point_triangle.assign (count, -1);
+  if (used.empty ())
+    return;
+  std::vector<float> query;
+  query.reserve (3 * count);
+  for (const auto &p : points)
+    query.insert (query.end (), {p.x (), p.y (), p.z ()});
+  constexpr int k = 4;
+  std::vector<int> nearest;
+  std::vector<float> d2;
+  nearestTargets (xyz, query, k, o.threads, nearest, d2);
+#pragma omp parallel for schedule(static) num_threads(threadCount (o.threads))
+  for (std::size_t i = 0; i < count; ++i)
+  {
+    const Eigen::Vector3d p = points[i].cast<double> ();
+    double best = std::numeric_limits<double>::infinity ();
+    int best_t = -1;
+    for (int j = 0; j < k; ++j)
+    {
+      const int u = nearest[i * k + j];
+      if (u < 0)
+        continue;
+      for (const int t : faces_of[used[u]])
+      {
+        const double d = squaredDistanceToTriangle (p, dt.position (tris[t][0]), dt.position (tris[t][1]),
+                                                    dt.position (tris[t][2]));
+        if (d < best || (d == best && t < best_t))
+        {
+          best = d;
+          best_t = t;
+        }
+      }
+    }
+    point_distance[i] = static_cast<float> (std::sqrt (best));
+    point_triangle[i] = best_t;
+  }
+}
+
+// Where the signed distance vanishes on the dual Voronoi edge of \a triangle (between the circumcentres of its
+// two tetrahedra), or failing a change of sign there, on the line through its centroid along its normal.
+bool RestrictedDelaunay::fillVertex (int triangle, Eigen::Vector3f &vertex) const
+{
+  const int t = tri_tet[triangle] / 4, f = tri_tet[triangle] % 4, u = dt.neighbours (t)[f];
+  const Triangle &tri = tris[triangle];
+  const Eigen::Vector3d a = dt.position (tri[0]), b = dt.position (tri[1]), c = dt.position (tri[2]);
+  const Eigen::Vector3d centroid = (a + b + c) / 3.0, n = areaNormal (a, b, c).normalized ();
+  const double size = std::max ({(a - centroid).norm (), (b - centroid).norm (), (c - centroid).norm ()});
+  std::vector<int> near;
+  auto zero = [&] (Eigen::Vector3d lo, Eigen::Vector3d hi) {
+    double f_lo = signedDistance (lo, near), f_hi = signedDistance (hi, near);
+    if (!(f_lo < 0.0 && f_hi > 0.0))
+      return false;
+    for (int step = 0; step < 30; ++step)
+    {
+      const Eigen::Vector3d mid = 0.5 * (lo + hi);
+      (signedDistance (mid, near) < 0.0 ? lo : hi) = mid;
+    }
+    vertex = (0.5 * (lo + hi)).cast<float> ();
+    return true;
+  };
+  if (u >= 0 && !dt.touchesBoundingVertex (t) && !dt.touchesBoundingVertex (u))
+  {
+    const Eigen::Vector3d in = dt.circumcentre (t), out = dt.circumcentre (u);
+    if ((in - centroid).norm () < 4.0 * size && (out - centroid).norm () < 4.0 * size && zero (in, out))
+      return true;
+  }
+  return zero (centroid - size * n, centroid + size * n);
+}
+
+// Points the surface misses by more than the tolerance allows get spheres of their own, in the cover's order,
+// each claiming the missed points within its covering share; a sphere whose vertex the surface already passes
+// near is noise, not missed surface. Returns the vertices added.
+std::size_t RestrictedDelaunay::refine ()
+{
+  // Where to look: points the surface misses, then the points nearest to faces larger than their vertices'
+  // spheres (the spheres that make a face should reach across it: where the vertices are too sparse for the
+  // surface's shape, faces span what no sphere covers, e.g. webs in a coarse torus's hole).
+  std::vector<std::pair<std::size_t, char>> candidates;  // (point, 1 when for a face)
+  std::vector<int> fills;  // large faces of holes the surface closes over
+  std::vector<float> fill_scales;
+  for (std::size_t i = 0; i < points.size (); ++i)
+    if (point_distance[i] > far)
+      candidates.push_back ({i, 0});
+  std::vector<int> near;
+  // The local edge length at each vertex: the mean of its edges on sampled faces (a fill's own vertices carry
+  // the one they were made with).
+  std::vector<float> scale (dt.vertexCount (), 0.0f);
+  {
+    std::vector<int> edges (dt.vertexCount (), 0);
+    for (std::size_t t = 0; t < tris.size (); ++t)
+      if (tri_state[t] == kSampled)
+        for (int e = 0; e < 3; ++e)
+        {
+          const int a = tris[t][e], b = tris[t][(e + 1) % 3];
+          const float length = static_cast<float> ((dt.position (a) - dt.position (b)).norm ());
+          scale[a] += length;
+          scale[b] += length;
+          edges[a] += 1;
+          edges[b] += 1;
+        }
+    for (int v = 0; v < dt.vertexCount (); ++v)
+      scale[v] = edges[v] ? scale[v] / static_cast<float> (edges[v]) : fill_scale[v];
+  }
+  for (std::size_t f = 0; f < tris.size (); ++f)
+  {
+    const Triangle &t = tris[f];
+    const Eigen::Vector3d a = dt.position (t[0]), b = dt.position (t[1]), c = dt.position (t[2]);
+    const double twice_area = areaNormal (a, b, c).norm ();
+    const double circumradius = (b - a).norm () * (c - b).norm () * (a - c).norm () / std::max (2.0 * twice_area, 1e-300);
+    if (tri_state[f] == kFill)
+    {
+      const float local = (scale[t[0]] + scale[t[1]] + scale[t[2]]) / 3.0f;
+      if (local > 0.0f && circumradius > kOversizedFill * local)
+      {
+        fills.push_back (static_cast<int> (f));
+        fill_scales.push_back (local);
+      }
+    }
+    else if (tri_state[f] == kSampled && circumradius > kOversizedFace * std::max ({radius[t[0]], radius[t[1]], radius[t[2]]}))
+    {
+      cover.nearest (((a + b + c) / 3.0).cast<float> (), 1, near);
+      if (!near.empty ())
+        candidates.push_back ({static_cast<std::size_t> (near[0]), 1});
+    }
+  }
+  if (std::getenv ("BM_DEBUG"))
+  {
+    std::size_t faces_over = 0;
+    for (const auto &c : candidates)
+      faces_over += c.second;
+    std::fprintf (stderr, "refine: %zu candidates, %zu for faces\n", candidates.size (), faces_over);
+  }
+  if (candidates.empty () && fills.empty ())
+    return 0;
+  // Existing vertices, to orient the new normals from and to keep new ones apart from.
+  std::vector<float> xyz;
+  std::vector<int> ids;
+  for (int v = DelaunayTetrahedralisation::kBoundingVertices; v < dt.vertexCount (); ++v)
+  {
+    const Eigen::Vector3f p = dt.position (v).cast<float> ();
+    xyz.insert (xyz.end (), {p.x (), p.y (), p.z ()});
+    ids.push_back (v);
+  }
+  std::vector<char> claimed (points.size (), 0);
+  std::vector<CoverSphere> added, faces;
+  for (const auto &[i, for_face] : candidates)
+  {
+    if (claimed[i])
+      continue;
+    claimed[i] = 1;
+    CoverSphere s;
+    if (!cover.sphereAt (i, s))
+      continue;
+    cover.within (points[i], 0.7f * s.radius, near);
+    for (const int j : near)
+      claimed[j] = 1;
+    if (for_face)
+    {
+      faces.push_back (s);
+      continue;
+    }
+    // The surface's distance to the new vertex, over the triangles near point i: near it, the point was noise.
+    if (point_triangle[i] >= 0)
+    {
+      const Triangle &t = tris[point_triangle[i]];
+      const double d = std::sqrt (squaredDistanceToTriangle (s.vertex.cast<double> (), dt.position (t[0]),
+                                                             dt.position (t[1]), dt.position (t[2])));
+      if (d < 0.5 * far)
+        continue;
+    }
+    added.push_back (s);
+  }
+  // Large faces over a hole are split where the surface the points' planes continue into the hole (Hoppe's
+  // signed distance) crosses their dual Voronoi edge: Delaunay refinement, so that the hole is closed at the
+  // density around it (the paper's subdivision of large hole patches). The new vertex has the mean sphere of
+  // the face's vertices.
+  std::vector<float> added_scale;
+  for (std::size_t i = 0; i < fills.size (); ++i)
+  {
+    const int f = fills[i];
+    CoverSphere s;
+    if (!fillVertex (f, s.vertex))
+      continue;
+    const Triangle &t = tris[f];
+    const Eigen::Vector3d an = areaNormal (dt.position (t[0]), dt.position (t[1]), dt.position (t[2]));
+    s.normal = an.normalized ().cast<float> ();
+    s.radius = fill_scales[i];  // for the spacing test below: a fill vertex stands for no sphere
+    s.centre = kFillVertex;
+    s.error = 0.0f;
+    faces.push_back (s);
+  }
+  // A sphere for a face adds a vertex only away from those there are (at a hole's rim the nearest points
+  // already have theirs), and from the others added now.
+  if (!faces.empty ())
+  {
+    std::vector<float> query;
+    for (const auto &s : faces)
+      query.insert (query.end (), {s.vertex.x (), s.vertex.y (), s.vertex.z ()});
+    std::vector<int> nearest;
+    std::vector<float> d2;
+    nearestTargets (xyz, query, 1, o.threads, nearest, d2);
+    const std::size_t before = added.size ();
+    for (std::size_t f = 0; f < faces.size (); ++f)
+    {
+      bool apart = d2[f] > 0.25f * faces[f].radius * faces[f].radius;
+      for (std::size_t a = before; a < added.size () && apart; ++a)
+        apart = (added[a].vertex - faces[f].vertex).squaredNorm () > 0.25f * faces[f].radius * faces[f].radius;
+      if (apart)
+        added.push_back (faces[f]);
+    }
+  }
+  if (added.empty ())
+    return 0;
+  std::vector<float> query;
+  for (const auto &s : added)
+    query.insert (query.end (), {s.vertex.x (), s.vertex.y (), s.vertex.z ()});
+  constexpr int k = 8;
+  std::vector<int> nearest;
+  std::vector<float> d2;
+  nearestTargets (xyz, query, k, o.threads, nearest, d2);
+  std::size_t count = 0;
+  for (std::size_t a = 0; a < added.size (); ++a)
+  {
+    // Orientation from the neighbour whose relative orientation is surest, as in orientNormals.
+    Eigen::Vector3f n = added[a].normal;
+    float best = -1.0f, facing = 0.0f;
+    int from = -1;
+    for (int j = 0; j < k; ++j)
+    {
+      const int u = nearest[a * k + j];
+      if (u < 0)
+        continue;
+      const int v = ids[u];
+      const Eigen::Vector3f d = dt.position (v).cast<float> () - added[a].vertex;
+      const Eigen::Vector3f unit = d.norm () > 0.0f ? Eigen::Vector3f (d.normalized ()) : Eigen::Vector3f::Zero ();
+      const float same = sameFacing (normal[v], n, unit);
+      if (std::abs (same) > best)
+      {
+        best = std::abs (same);
+        facing = same;
+        from = v;
+      }
+    }
+    const bool fill = added[a].centre == kFillVertex;  // faces outward already, with its face
+    if (!fill && from >= 0 && facing < 0.0f)
+      n = -n;
+    const int before = dt.vertexCount ();
+    const int v = addVertex (added[a].vertex, n, added[a].radius);
+    if (v >= before)
+    {
+      ++count;
+      if (fill)
+        fill_scale[v] = added[a].radius;
+    }
+  }
+  return count;
+}
+
+// Regions the points do not reach are where the surface closes over unsampled parts. Those with short borders
+// are holes, filled; those along the open border (the surface reached the bounding vertices: it is open, as a
+// single range scan) or with borders over max_hole_edges are removed. Vertices left with two fans keep the
+// larger, and open fragments much smaller than the largest component go.
+void RestrictedDelaunay::classifyUnsampled ()
+{
+  // A face is sampled when points lie near most of it: near its centroid or its edges' midpoints, two of the
+  // four at least (a fan across a hole has points along one edge only).
+  const std::size_t count = tris.size ();
+  std::vector<char> supported (count, 0);
+  const float support = std::max (far, 2.0f * cover.spacing ());
+#pragma omp parallel for schedule(static) num_threads(threadCount (o.threads))
+  for (std::size_t t = 0; t < count; ++t)
+  {
+    thread_local std::vector<int> near;
+    const Eigen::Vector3f a = dt.position (tris[t][0]).cast<float> (), b = dt.position (tris[t][1]).cast<float> (),
+                          c = dt.position (tris[t][2]).cast<float> ();
+    const Eigen::Vector3f probes[4] = {(a + b + c) / 3.0f, 0.5f * (a + b), 0.5f * (b + c), 0.5f * (c + a)};
+    int near_points = 0;
+    for (const auto &probe : probes)
+    {
+      cover.nearest (probe, 1, near);
+      near_points += !near.empty () && (points[near[0]] - probe).norm () <= support;
+    }
+    supported[t] = near_points >= 2;
+  }
+  tri_state.assign (count, kSampled);
+  on_edge.clear ();
+  for (std::size_t t = 0; t < count; ++t)
+    for (int e = 0; e < 3; ++e)
+      on_edge[edgeKey (tris[t][e], tris[t][(e + 1) % 3])].push_back (static_cast<int> (t));
+  // Edges the labelling could not mend (mesh.unrepaired_vertices) lose their triangles.
+  for (const auto &entry : on_edge)
+    if (entry.second.size () > 2)
+      for (const int t : entry.second)
+        tri_state[t] = kRemoved;
+  auto area = [&] (int t) {
+    return 0.5 * areaNormal (dt.position (tris[t][0]), dt.position (tris[t][1]), dt.position (tris[t][2])).norm ();
+  };
+  // The sampled area of each connected surface, for the share an unsampled region may fill.
+  std::vector<int> part (count, -1);
+  std::vector<double> sampled_area;
+  for (std::size_t seed = 0; seed < count; ++seed)
+  {
+    if (part[seed] >= 0)
+      continue;
+    const int c = static_cast<int> (sampled_area.size ());
+    sampled_area.push_back (0.0);
+    std::vector<int> stack{static_cast<int> (seed)};
+    part[seed] = c;
+    while (!stack.empty ())
+    {
+      const int t = stack.back ();
+      stack.pop_back ();
+      if (supported[t])
+        sampled_area[c] += area (t);
+      for (int e = 0; e < 3; ++e)
+        for (const int u : on_edge[edgeKey (tris[t][e], tris[t][(e + 1) % 3])])
+          if (part[u] < 0)
+          {
+            part[u] = c;
+            stack.push_back (u);
+          }
+    }
+  }
+  mesh.holes_filled = mesh.open_borders = mesh.holes_over_limit = 0;
+  std::vector<char> seen (count, 0);
+  for (std::size_t seed = 0; seed < count; ++seed)
+  {
+    if (supported[seed] || seen[seed] || tri_state[seed] == kRemoved)
+      continue;
+    std::vector<int> region{static_cast<int> (seed)};
+    seen[seed] = 1;
+    std::size_t border = 0;
+    bool open = false;
+    double region_area = 0.0;
+    for (std::size_t i = 0; i < region.size (); ++i)
+    {
+      const Triangle &tri = tris[region[i]];
+      region_area += area (region[i]);
+      for (int e = 0; e < 3; ++e)
+      {
+        const std::uint64_t key = edgeKey (tri[e], tri[(e + 1) % 3]);
+        open = open || border_edges.count (key) > 0;
+        for (const int u : on_edge[key])
+        {
+          if (u == region[i])
+            continue;
+          if (supported[u])
+            ++border;
+          else if (!seen[u] && tri_state[u] != kRemoved)
+          {
+            seen[u] = 1;
+            region.push_back (u);
+          }
+        }
+      }
+    }
+    // An unsampled region as large as a good share of what was sampled is the far side of an open surface
+    // closed over (a scan's back, a dome's base), not a hole.
+    open = open || region_area > kMaxFillShare * sampled_area[part[seed]];
+    const bool remove = open || border > static_cast<std::size_t> (o.max_hole_edges);
+    for (const int t : region)
+      tri_state[t] = remove ? kRemoved : kFill;
+    if (remove)
+      (open ? mesh.open_borders : mesh.holes_over_limit) += 1;
+    else if (region.size () >= 2)
+      ++mesh.holes_filled;
+  }
+}
+
+// Removes what classifyUnsampled marked; vertices left with two fans keep the larger, and open fragments much
+// smaller than the largest component go.
+void RestrictedDelaunay::openUnsampled ()
+{
+  const std::size_t count = tris.size ();
+  std::vector<char> removed (count, 0);
+  for (std::size_t t = 0; t < count; ++t)
+    removed[t] = tri_state[t] == kRemoved;
+
+  // Vertices with more than one fan keep the one of most area; repeated, as removing a fan can split another.
+  const int n = dt.vertexCount ();
+  for (bool changed = true; changed;)
+  {
+    changed = false;
+    std::vector<std::vector<int>> faces_of (n);
+    for (std::size_t t = 0; t < count; ++t)
+      if (!removed[t])
+        for (const int v : tris[t])
+          faces_of[v].push_back (static_cast<int> (t));
+    for (int v = 0; v < n; ++v)
+    {
+      const auto &around = faces_of[v];
       if (around.size () < 2)
         continue;
-      std::vector<int> group (around.size (), -1);
-      int groups = 0;
+      std::vector<int> fan (around.size (), -1);
+      int fans = 0;
       for (std::size_t s = 0; s < around.size (); ++s)
       {
-        if (group[s] >= 0)
+        if (fan[s] >= 0)
           continue;
         std::vector<std::size_t> stack{s};
-        group[s] = groups;
+        fan[s] = fans;
         while (!stack.empty ())
         {
           const std::size_t cur = stack.back ();
           stack.pop_back ();
-          for (std::size_t t = 0; t < around.size (); ++t)
+          for (std::size_t x = 0; x < around.size (); ++x)
           {
-            if (group[t] >= 0)
+            if (fan[x] >= 0)
               continue;
             int shared = 0;
             for (const int a : tris[around[cur]])
-              for (const int b : tris[around[t]])
+              for (const int b : tris[around[x]])
                 shared += a == b && a != v;
             if (shared > 0)
             {
-              group[t] = groups;
-              stack.push_back (t);
+              fan[x] = fans;
+              stack.push_back (x);
             }
           }
         }
-        ++groups;
+        ++fans;
       }
-      if (groups < 2)
+      if (fans < 2)
         continue;
-      std::vector<int> size (groups, 0);
-      for (const int g : group)
-        ++size[g];
-      const int keep = static_cast<int> (std::max_element (size.begin (), size.end ()) - size.begin ());
+      std::vector<double> area (fans, 0.0);
       for (std::size_t s = 0; s < around.size (); ++s)
-        if (group[s] != keep)
-          tris.kill (around[s]);
-    }
-  }
-}
-
-// Consistent orientation: across every edge, the two triangles run it in opposite directions.
-void CoverRepair::orient ()
-{
-  component.assign (tris.size (), -1);
-  components = 0;
-  for (std::size_t seed = 0; seed < tris.size (); ++seed)
-  {
-    if (!tris.alive (seed) || component[seed] >= 0)
-      continue;
-    std::queue<std::size_t> queue;
-    queue.push (seed);
-    component[seed] = components;
-    while (!queue.empty ())
-    {
-      const std::size_t t = queue.front ();
-      queue.pop ();
-      for (int e = 0; e < 3; ++e)
       {
-        const int a = tris[t][e], b = tris[t][(e + 1) % 3];
-        for (const auto u : tris.onEdge (a, b))
-        {
-          if (u == t || component[u] >= 0)
-            continue;
-          // u must run b -> a; if it runs a -> b, flip it.
-          Triangle &tu = tris[u];
-          for (int f = 0; f < 3; ++f)
-            if (tu[f] == a && tu[(f + 1) % 3] == b)
-            {
-              std::swap (tu[1], tu[2]);
-              break;
-            }
-          component[u] = components;
-          queue.push (u);
-        }
+        const Triangle &t = tris[around[s]];
+        area[fan[s]] += areaNormal (dt.position (t[0]), dt.position (t[1]), dt.position (t[2])).norm ();
       }
-    }
-    ++components;
-  }
-}
-
-// An edge whose two triangles run it the same way after orienting marks a fold: the worse of the two goes.
-void CoverRepair::removeFolds ()
-{
-  for (const auto &entry : tris.edges ())
-  {
-    std::vector<std::size_t> on;
-    for (const auto t : entry.second)
-      if (tris.alive (t))
-        on.push_back (t);
-    if (on.size () != 2)
-      continue;
-    const int a = static_cast<int> (entry.first >> 32), b = static_cast<int> (entry.first & 0xffffffffu);
-    int forward = 0;
-    for (const auto t : on)
-      for (int e = 0; e < 3; ++e)
-        forward += tris[t][e] == a && tris[t][(e + 1) % 3] == b;
-    if (forward != 1)
-      tris.kill (worse (on[0], on[1]) ? on[0] : on[1]);
-  }
-}
-
-void CoverRepair::fillHoles ()
-{
-  // Holes: boundary loops, filled by ear clipping (fairest ear first); too long ones and open borders stay.
-  for (BoundaryLoop &boundary : boundaryLoops (tris))
-  {
-    std::vector<int> &loop = boundary.vertices;
-    Eigen::Vector3f facing;
-    if (!boundary.simple || static_cast<int> (loop.size ()) > o.max_hole_edges ||
-        !turnsLikeAHole (loop, tris, vertex, facing))
-      continue;
-    // Ear clipping in the loop's plane (normal: the facing of its neighbours): an ear must be convex there and
-    // hold no other loop vertex, or its triangle would cut the others; the fairest (18) such ear goes first.
-    // Where none is left the fairest ear that only keeps the mesh manifold is taken.
-    const Eigen::Vector3f plane_n = facing.normalized ();
-    const Eigen::Vector3f axis_u = plane_n.unitOrthogonal (), axis_v = plane_n.cross (axis_u);
-    auto flat = [&] (int v) { return Eigen::Vector2f (axis_u.dot (vertex[v]), axis_v.dot (vertex[v])); };
-    auto cross2 = [] (const Eigen::Vector2f &a, const Eigen::Vector2f &b) { return a.x () * b.y () - a.y () * b.x (); };
-    const std::vector<int> whole_loop = loop;
-    std::vector<std::size_t> patch;
-    while (loop.size () > 3)
-    {
-      std::size_t best = loop.size (), fallback = loop.size ();
-      float best_fair = std::numeric_limits<float>::infinity (), fallback_fair = best_fair;
-      for (std::size_t i = 0; i < loop.size (); ++i)
-      {
-        const int prev = loop[(i + loop.size () - 1) % loop.size ()], next = loop[(i + 1) % loop.size ()];
-        if (!tris.onEdge (prev, next).empty () || degenerate ({prev, loop[i], next}))
-          continue;  // an existing diagonal would become non-manifold; a flat ear is no face
-        const float f = fairness ({prev, loop[i], next}, vertex);
-        if (f < fallback_fair)
+      const int keep = static_cast<int> (std::max_element (area.begin (), area.end ()) - area.begin ());
+      for (std::size_t s = 0; s < around.size (); ++s)
+        if (fan[s] != keep)
         {
-          fallback_fair = f;
-          fallback = i;
+          removed[around[s]] = 1;
+          changed = true;
         }
-        const Eigen::Vector2f a = flat (prev), b = flat (loop[i]), c = flat (next);
-        if (cross2 (b - a, c - b) <= 0.0f)
-          continue;  // reflex in the plane
-        bool empty = true;
-        for (std::size_t j = 0; j < loop.size () && empty; ++j)
-        {
-          const int w = loop[j];
-          if (w == prev || w == loop[i] || w == next)
-            continue;
-          const Eigen::Vector2f p = flat (w);
-          empty = !(cross2 (b - a, p - a) > 0.0f && cross2 (c - b, p - b) > 0.0f && cross2 (a - c, p - c) > 0.0f);
-        }
-        if (empty && f < best_fair)
-        {
-          best_fair = f;
-          best = i;
-        }
-      }
-      if (best == loop.size ())
-        best = fallback;
-      if (best == loop.size ())
-        break;
-      const int prev = loop[(best + loop.size () - 1) % loop.size ()], next = loop[(best + 1) % loop.size ()];
-      patch.push_back (tris.add ({prev, loop[best], next}));
-      loop.erase (loop.begin () + static_cast<std::ptrdiff_t> (best));
-    }
-    if (loop.size () == 3)
-    {
-      patch.push_back (tris.add ({loop[0], loop[1], loop[2]}));
-      ++mesh.holes_filled;
-      refineFill (tris, vertex, vertex_normal, patch, whole_loop);
     }
   }
-}
 
-// Sharp edges (mesh_sharpening.h): the vertices near creases move onto their faces' planes, edges across
-// creases flip to run along them. Measured on the test box (0.5 % noise): normal error of the triangles
-// near edges 39.9 -> 8.2 degrees, RMS distance to the truth 0.066 -> 0.047 % of the diagonal.
-void CoverRepair::sharpen ()
-{
-  if (o.sharpen_creases)
+  // Open fragments: components with a border, under min_open_fragment of the largest component's area.
   {
-    std::vector<Triangle> alive;
-    for (std::size_t t = 0; t < tris.size (); ++t)
-      if (tris.alive (t))
-        alive.push_back (tris[t]);
-    const std::vector<Eigen::Vector3f> unsharpened = vertex;
-    sharpenCreases (vertex, alive);
-    // Do no harm: where moved vertices make triangles cut each other, they go back (a few rounds, as putting one
-    // back can expose its neighbour).
-    for (int round = 0; round < 4; ++round)
-    {
-      const auto pairs = findSelfIntersections (vertex, alive);
-      std::size_t restored = 0;
-      for (const auto &pr : pairs)
-        for (const auto t : {pr.first, pr.second})
-          for (const int v : alive[t])
-            if (vertex[v] != unsharpened[v])
-            {
-              vertex[v] = unsharpened[v];
-              ++restored;
-            }
-      if (restored == 0)
-        break;
-    }
-    tris = TriangleSet (std::move (alive), vertex.size ());
-    orient ();  // recounts the components over the new triangle ids
-  }
-}
-
-// Triangles that cut each other (mostly fills bent over a crease) go, and their holes are filled again;
-// up to six rounds. Measured on the box and cylinder, seeds 1, 2, 4, 5: 7-12 and 0-5 pairs left when only the
-// cut triangles went each round, none with the fans removed from the second round; the dragon needed a fourth.
-void CoverRepair::removeIntersections ()
-{
-  for (int round = 0; round < 6; ++round)
-  {
-    std::vector<std::size_t> alive_ids;
-    std::vector<std::array<int, 3>> alive_tris;
-    for (std::size_t t = 0; t < tris.size (); ++t)
-      if (tris.alive (t))
-      {
-        alive_ids.push_back (t);
-        alive_tris.push_back (tris[t]);
-      }
-    const auto pairs = findSelfIntersections (vertex, alive_tris);
-    if (pairs.empty ())
-      break;
-    for (const auto &pr : pairs)
-    {
-      for (const auto t : {alive_ids[pr.first], alive_ids[pr.second]})
-      {
-        // Cuts that survive a refill come from a misplaced vertex (its fans fold whatever fills them): from the
-        // second round on, the whole fan of every vertex of a cut triangle goes, and the vertex with it.
-        if (round > 0)
-          for (const int v : tris[t])
-            for (const auto u : tris.atVertex (v))
-              tris.kill (u);
-        tris.kill (t);
-      }
-    }
-    cleanup ();
-    fillHoles ();
-  }
-}
-
-// Closed components face outward (positive volume).
-void CoverRepair::faceOutward ()
-{
-  component.resize (tris.size (), -1);
-  std::vector<char> closed (components, 1);
-  {
-    // New hole triangles join the component of a neighbour.
-    for (std::size_t t = 0; t < tris.size (); ++t)
-      if (tris.alive (t) && component[t] < 0)
-        for (int e = 0; e < 3 && component[t] < 0; ++e)
-          for (const auto u : tris.onEdge (tris[t][e], tris[t][(e + 1) % 3]))
-            if (component[u] >= 0)
-              component[t] = component[u];
-    std::vector<double> volume (components, 0.0);
-    for (std::size_t t = 0; t < tris.size (); ++t)
-    {
-      if (!tris.alive (t) || component[t] < 0)
-        continue;
-      const Triangle &tri = tris[t];
-      volume[component[t]] += vertex[tri[0]].cast<double> ().dot (
-          vertex[tri[1]].cast<double> ().cross (vertex[tri[2]].cast<double> ()));
-      for (int e = 0; e < 3; ++e)
-        if (tris.onEdge (tri[e], tri[(e + 1) % 3]).size () != 2)
-          closed[component[t]] = 0;
-    }
-    for (std::size_t t = 0; t < tris.size (); ++t)
-      if (tris.alive (t) && component[t] >= 0 && closed[component[t]] && volume[component[t]] < 0.0)
-        std::swap (tris[t][1], tris[t][2]);
-  }
-}
-
-// Slivers cut off at an open border (a few triangles hanging off a corner) are no part of the surface, nor are
-// open fragments far smaller than the main surface: on real scans the pieces of thin parts (the dragon's crest
-// and whiskers, 0.04-3 % of its body's area, each an open patch). Closed components stay unless they are
-// bubbles of almost no area (measured: one of 0.005 % beside a cylinder, left by the refills).
-void CoverRepair::dropFragments ()
-{
-  {
-    // Components afresh: the refills above may have split or joined them.
-    std::vector<int> piece (tris.size (), -1);
-    std::vector<std::size_t> size;
+    std::vector<int> part (count, -1);
     std::vector<double> area;
-    std::vector<char> piece_closed;
-    for (std::size_t seed = 0; seed < tris.size (); ++seed)
+    std::vector<char> closed;
+    std::vector<std::size_t> size;
+    for (std::size_t seed = 0; seed < count; ++seed)
     {
-      if (!tris.alive (seed) || piece[seed] >= 0)
+      if (removed[seed] || part[seed] >= 0)
         continue;
-      const int c = static_cast<int> (size.size ());
-      size.push_back (0);
+      const int c = static_cast<int> (area.size ());
       area.push_back (0.0);
-      piece_closed.push_back (1);
-      std::vector<std::size_t> stack = {seed};
-      piece[seed] = c;
+      closed.push_back (1);
+      size.push_back (0);
+      std::vector<int> stack{static_cast<int> (seed)};
+      part[seed] = c;
       while (!stack.empty ())
       {
-        const std::size_t t = stack.back ();
+        const int t = stack.back ();
         stack.pop_back ();
+        const Triangle &tri = tris[t];
+        area[c] += 0.5 * areaNormal (dt.position (tri[0]), dt.position (tri[1]), dt.position (tri[2])).norm ();
         ++size[c];
-        area[c] += 0.5 * areaNormal (tris[t], vertex).norm ();
         for (int e = 0; e < 3; ++e)
         {
-          const auto on = tris.onEdge (tris[t][e], tris[t][(e + 1) % 3]);
-          if (on.size () != 2)
-            piece_closed[c] = 0;
-          for (const auto u : on)
-            if (piece[u] < 0)
+          int alive = 0;
+          for (const int u : on_edge[edgeKey (tri[e], tri[(e + 1) % 3])])
+          {
+            if (removed[u])
+              continue;
+            ++alive;
+            if (part[u] < 0)
             {
-              piece[u] = c;
+              part[u] = c;
               stack.push_back (u);
             }
+          }
+          if (alive != 2)
+            closed[c] = 0;
         }
       }
     }
     const double largest = area.empty () ? 0.0 : *std::max_element (area.begin (), area.end ());
-    for (std::size_t t = 0; t < tris.size (); ++t)
+    for (std::size_t t = 0; t < count; ++t)
+      if (!removed[t] && !closed[part[t]] &&
+          (area[part[t]] < o.min_open_fragment * largest || size[part[t]] < kMinComponentTriangles))
+        removed[t] = 1;
+  }
+  std::vector<Triangle> kept;
+  for (std::size_t t = 0; t < count; ++t)
+    if (!removed[t])
+      kept.push_back (tris[t]);
+  tris.swap (kept);
+}
+
+// Sharp edges (mesh_sharpening.h). The vertices move, so triangles could come to cut each other: moves that do
+// are undone, and if flips made cuts the crease pass is dropped altogether.
+void RestrictedDelaunay::sharpen ()
+{
+  vertex_out.resize (dt.vertexCount ());
+  for (int v = 0; v < dt.vertexCount (); ++v)
+    vertex_out[v] = dt.position (v).cast<float> ();
+  if (!o.sharpen_creases || tris.empty ())
+    return;
+  std::vector<Triangle> sharpened = tris;
+  std::vector<Eigen::Vector3f> moved = vertex_out;
+  sharpenCreases (moved, sharpened);
+  // A vertex moved away from the points it stands for (a coarse mesh of a smooth part has false creases,
+  // measured: a torus's vertices pulled 0.15 of the diagonal into its hole) goes back, as the cover would never
+  // have put it there.
+  {
+    std::vector<int> near;
+    const float reach = cover.reach ();
+    for (std::size_t v = 0; v < moved.size (); ++v)
     {
-      if (!tris.alive (t))
+      if (moved[v] == vertex_out[v])
         continue;
-      const int c = piece[t];
-      const double least = piece_closed[c] ? kMinClosedFragment : o.min_open_fragment;
-      if (size[c] < kMinComponentTriangles || area[c] < least * largest)
-        tris.kill (t);
+      cover.nearest (moved[v], 1, near);
+      if (near.empty () || (points[near[0]] - moved[v]).norm () > reach)
+        moved[v] = vertex_out[v];
     }
   }
-}
-
-// What stays open, and why (the apps report it).
-void CoverRepair::reportOpenLoops ()
-{
-  for (const BoundaryLoop &boundary : boundaryLoops (tris))
+  for (int round = 0; round < 4; ++round)
   {
-    Eigen::Vector3f facing;
-    if (boundary.simple && static_cast<int> (boundary.vertices.size ()) > o.max_hole_edges)
-      ++mesh.holes_over_limit;
-    else if (boundary.simple && !turnsLikeAHole (boundary.vertices, tris, vertex, facing))
-      ++mesh.open_borders;
-    else
-      ++mesh.holes_unfilled;
+    const auto pairs = findSelfIntersections (moved, sharpened);
+    if (pairs.empty ())
+    {
+      vertex_out.swap (moved);
+      tris.swap (sharpened);
+      return;
+    }
+    for (const auto &pr : pairs)
+      for (const auto t : {pr.first, pr.second})
+        for (const int v : sharpened[t])
+          moved[v] = vertex_out[v];
   }
-  mesh.holes_left = mesh.holes_over_limit + mesh.open_borders + mesh.holes_unfilled;
+  if (findSelfIntersections (moved, sharpened).empty ())
+  {
+    vertex_out.swap (moved);
+    tris.swap (sharpened);
+  }
 }
 
-// Keep the used vertices only; vertex normals from the oriented triangles.
-void CoverRepair::output ()
+// What stays open, the used vertices, and vertex normals from the oriented triangles.
+void RestrictedDelaunay::output ()
 {
-  std::vector<int> new_index (vertex.size (), -1);
-  for (std::size_t t = 0; t < tris.size (); ++t)
+  std::unordered_map<std::uint64_t, int> uses;
+  for (const auto &t : tris)
+    for (int e = 0; e < 3; ++e)
+      ++uses[edgeKey (t[e], t[(e + 1) % 3])];
+  std::unordered_map<int, int> next;
+  for (const auto &t : tris)
+    for (int e = 0; e < 3; ++e)
+      if (uses[edgeKey (t[e], t[(e + 1) % 3])] == 1)
+        next[t[(e + 1) % 3]] = t[e];
+  std::vector<int> starts;
+  for (const auto &entry : next)
+    starts.push_back (entry.first);
+  std::sort (starts.begin (), starts.end ());
+  std::unordered_map<int, char> walked;
+  std::size_t loops = 0;
+  for (const int s : starts)
   {
-    if (!tris.alive (t))
+    if (walked.count (s))
       continue;
+    ++loops;
+    for (int v = s; !walked.count (v) && next.count (v); v = next[v])
+      walked[v] = 1;
+  }
+  const std::size_t explained = mesh.open_borders + mesh.holes_over_limit;
+  if (loops < explained)
+  {
+    // Removed regions can share a loop: count the loops there are.
+    mesh.open_borders = std::min (mesh.open_borders, loops);
+    mesh.holes_over_limit = loops - mesh.open_borders;
+  }
+  mesh.holes_unfilled = loops - mesh.open_borders - mesh.holes_over_limit;
+  mesh.holes_left = loops;
+
+  std::vector<int> index (vertex_out.size (), -1);
+  for (const auto &t : tris)
+  {
     Triangle out;
     for (int e = 0; e < 3; ++e)
     {
-      const int v = tris[t][e];
-      if (new_index[v] < 0)
+      const int v = t[e];
+      if (index[v] < 0)
       {
-        new_index[v] = static_cast<int> (mesh.vertices.size ());
-        mesh.vertices.push_back (vertex[v]);
+        index[v] = static_cast<int> (mesh.vertices.size ());
+        mesh.vertices.push_back (vertex_out[v]);
         mesh.normals.push_back (Eigen::Vector3f::Zero ());
       }
-      out[e] = new_index[v];
+      out[e] = index[v];
     }
-    const Eigen::Vector3f n = areaNormal (tris[t], vertex);
+    const Eigen::Vector3f an =
+        (vertex_out[t[1]] - vertex_out[t[0]]).cross (vertex_out[t[2]] - vertex_out[t[0]]);
     for (const int v : out)
-      mesh.normals[v] += n;
+      mesh.normals[v] += an;
     mesh.triangles.push_back (out);
   }
-  for (auto &n : mesh.normals)
-    n.normalize ();
+  for (auto &nv : mesh.normals)
+    nv.normalize ();
 }
 
-void CoverRepair::run ()
+void RestrictedDelaunay::run ()
 {
-  for (std::size_t t = 0; t < tris.size (); ++t)
-    if (degenerate (tris[t]))
-      tris.kill (t);
-  cleanup ();
-  orient ();
-  removeFolds ();
-  cleanup ();  // removing folds can leave a vertex with two fans
-  orient ();   // again, now that no edge contradicts itself
-  fillHoles ();
-  const std::size_t holes_found = mesh.holes_filled;  // refills below mend, they find no new holes
-  sharpen ();  // if o.sharpen_creases
-  removeIntersections ();
-  mesh.holes_filled = holes_found;
-  faceOutward ();
-  dropFragments ();
-  reportOpenLoops ();
+  const bool debug = std::getenv ("BM_DEBUG") != nullptr;
+  auto tick = [&, last = std::chrono::steady_clock::now ()] (const char *what) mutable {
+    const auto now = std::chrono::steady_clock::now ();
+    if (debug)
+      std::fprintf (stderr, "  [%s %.3f s]", what, std::chrono::duration<double> (now - last).count ());
+    last = now;
+  };
+  for (int round = 0;; ++round)
+  {
+    tick ("start");
+    orientPoints ();
+    tick ("orientPoints");
+    label ();
+    tick ("label");
+    carve ();
+    makeManifold ();
+    tick ("manifold");
+    dropSmallComponents ();
+    extract ();
+    measure ();
+    tick ("measure");
+    classifyUnsampled ();
+    tick ("classify");
+    if (std::getenv ("BM_DEBUG"))
+    {
+      std::vector<Eigen::Vector3f> vv (dt.vertexCount ());
+      for (int v = 0; v < dt.vertexCount (); ++v)
+        vv[v] = dt.position (v).cast<float> ();
+      const MeshReport r = checkMesh (vv, tris);
+      std::size_t far_points = 0, flipped = 0, inside_bounding = 0;
+      for (const float d : point_distance)
+        far_points += d > far;
+      for (int v = 4; v < dt.vertexCount (); ++v)
+        flipped += normal[v].dot (dt.position (v).cast<float> ()) < 0.0f;
+      for (int t = 0; t < dt.tetCapacity (); ++t)
+        inside_bounding += dt.alive (t) && inside[t] && boundingCount (t) > 0;
+      std::fprintf (stderr, "  flipped normals %zu, inside tets with a bounding vertex %zu\n", flipped, inside_bounding);
+      for (int t = 0; t < dt.tetCapacity (); ++t)
+        if (dt.alive (t) && inside[t] && (boundingCount (t) > 0 || (std::getenv ("BM_HOLE") && [&] {
+              Eigen::Vector3d ce = Eigen::Vector3d::Zero ();
+              for (const int v : dt.tet (t)) ce += 0.25 * dt.position (v);
+              return std::hypot (ce.x (), ce.y ()) < 0.25; } ())))
+        {
+          std::fprintf (stderr, "   vote %.3f cost %.3f", vote[t], cost[t]);
+          const Eigen::Vector3d c = dt.circumcentre (t);
+          std::fprintf (stderr, "   tet %d c (%.3g %.3g %.3g) fixed %d flips %d:", t, c.x (), c.y (), c.z (), fixed[t], flips[t]);
+          for (const int v : dt.tet (t))
+            if (real (v))
+            {
+              const Eigen::Vector3d p = dt.position (v);
+              std::fprintf (stderr, " [v%d p (%.3f %.3f %.3f) n (%.2f %.2f %.2f) f %.3g]", v, p.x (), p.y (), p.z (), normal[v].x (), normal[v].y (), normal[v].z (), normal[v].cast<double> ().dot (c - p));
+            }
+          std::fprintf (stderr, "\n");
+        }
+      std::fprintf (stderr, "round %d: V %d tris %zu border-edges %zu | nm %zu bnd %zu comp %zu euler %ld | far points %zu repaired %zu unrep %zu\n",
+                    round, dt.vertexCount (), tris.size (), border_edges.size (), r.non_manifold_edges, r.boundary_edges, r.components, r.euler, far_points, mesh.repaired_vertices, mesh.unrepaired_vertices);
+    }
+    if (round >= o.refinement_rounds)
+      break;
+    const std::size_t added = refine ();
+    tick ("refine");
+    mesh.vertices_added += added;
+    if (added == 0)
+      break;
+    mesh.repaired_vertices = mesh.unrepaired_vertices = 0;  // counted afresh by the next round
+  }
+  openUnsampled ();
+  tick ("open");
+  sharpen ();
+  tick ("sharpen");
   output ();
 }
 
 }  // namespace
 
-CoverMesh meshSphereCover (const std::vector<Eigen::Vector3f> &points, const std::vector<CoverSphere> &spheres,
+CoverMesh meshSphereCover (const SphereCover &cover, const std::vector<CoverSphere> &spheres,
                            const CoverMeshOptions &o)
 {
   CoverMesh mesh;
-  const int m = static_cast<int> (spheres.size ());
-  if (m < 3 || points.empty ())
+  if (spheres.size () < 4 || cover.points ().empty ())
     return mesh;
-  std::vector<Eigen::Vector3f> vertex (m), vertex_normal (m);
-  std::vector<float> centres;
-  float r_max = 0.0f;
-  for (int s = 0; s < m; ++s)
-  {
-    vertex[s] = spheres[s].vertex;
-    vertex_normal[s] = spheres[s].normal;
-    const Eigen::Vector3f &c = points[spheres[s].centre];
-    centres.insert (centres.end (), {c.x (), c.y (), c.z ()});
-    r_max = std::max (r_max, spheres[s].radius);
-  }
-
-  const std::vector<int> label = nearestCentres (points, centres, r_max);
-  std::vector<Triangle> candidates = threeCycles (sphereNeighbours (points, label, vertex));
-  CoverRepair (std::move (vertex), std::move (vertex_normal), std::move (candidates), o, mesh).run ();
+  RestrictedDelaunay (cover, spheres, o, mesh).run ();
   return mesh;
 }
 

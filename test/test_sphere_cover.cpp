@@ -158,8 +158,10 @@ namespace {
 
 MeshReport meshOf (const Input &in, double tolerance, CoverMesh *out = nullptr)
 {
-  const auto spheres = cover (in, tolerance);
-  CoverMesh mesh = meshSphereCover (in.points, spheres, {});
+  SphereCoverOptions o;
+  o.tolerance = tolerance;
+  const SphereCover sphere_cover (in.points, in.normals, in.weights, o);
+  CoverMesh mesh = meshSphereCover (sphere_cover, sphere_cover.cover (), {});
   const MeshReport r = checkMesh (mesh.vertices, mesh.triangles);
   if (out)
     *out = std::move (mesh);

@@ -339,6 +339,12 @@ private:
   std::unique_ptr<Tree> tree_;
 };
 
+/** For every query point (3 floats each) its \a k nearest \a targets (3 floats each), nearest first: rows of k
+  * indices (-1 past the number of targets) and squared distances. Exact (one FLANN single kd-tree over the
+  * targets), queried on \a threads threads (0 = OpenMP's default). */
+void nearestTargets (const std::vector<float> &targets, const std::vector<float> &queries, int k, int threads,
+                     std::vector<int> &indices, std::vector<float> &sq_distances);
+
 /** The number of threads an OpenMP region of ours uses for a user setting (0 = OpenMP's default). */
 int threadCount (int requested);
 

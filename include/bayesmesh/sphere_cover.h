@@ -1,11 +1,12 @@
 #pragma once
-// The adaptive sphere cover of paper section 5 (after Ohtake et al.), on plain arrays: the first half of the
-// mesher. Non-template, compiled once.
+// The sphere-cover mesher of paper section 5 (after Ohtake et al.), on plain arrays: the adaptive cover, then
+// the connectivity. Non-template, compiled once.
 
 #include <Eigen/Core>
 
 #include <array>
 #include <cstddef>
+#include <memory>
 #include <vector>
 
 namespace bayesmesh {
@@ -22,58 +23,112 @@ struct CoverSphere
 {
   std::size_t centre;      // index of the point the sphere is centred on
   float radius;
-  Eigen::Vector3f vertex;  // the auxiliary vertex: the minimiser of the sphere's quadric (7)
+  Eigen::Vector3f vertex;  // the auxiliary vertex: the minimiser of the sphere's quadric (7), within the sphere
   Eigen::Vector3f normal;  // the quadric's strongest direction (unoriented)
   float error;             // the quadric's RMS residual at the vertex
 };
 
-/** Covers \a points (with unit \a normals and \a weights, e.g. BayesianShrink's output) by spheres as large as
-  * the error (7) allows: E(x) = sum_i (w_i n_i . (x - p_i))^2 / sum_i w_i^2 over the points in the sphere,
-  * minimised at the auxiliary vertex; a sphere grows (doubling, then bisection) while sqrt(E) stays within
-  * the tolerance. Centres are taken in a fixed (Morton) order among the points not yet covered, so the cover is
-  * the same on every run. Flat parts get large spheres, bends and sharp edges small ones; on a crease the
-  * vertex lands on the crease line, at a corner on the corner. */
+/** Spheres over \a points (with unit \a normals and \a weights, e.g. BayesianShrink's output) as large as the
+  * error (7) allows: E(x) = sum_i (w_i n_i . (x - p_i))^2 / sum_i w_i^2 over the points in the sphere, minimised
+  * at the auxiliary vertex. A sphere grows (doubling, then bisection) while sqrt(E) stays within the tolerance
+  * and its minimiser inside it; on a crease the vertex lands on the crease line, at a corner on the corner.
+  * The tolerance is never taken below the points' own scatter across the surface (measured at the smallest
+  * radius), which no sphere could meet. The arrays must outlive the cover. */
+class SphereCover
+{
+public:
+  SphereCover (const std::vector<Eigen::Vector3f> &points, const std::vector<Eigen::Vector3f> &normals,
+               const std::vector<float> &weights, const SphereCoverOptions &options);
+  ~SphereCover ();
+  SphereCover (const SphereCover &) = delete;
+  SphereCover &operator= (const SphereCover &) = delete;
+
+  /** The adaptive cover: centres taken in a fixed (Morton) order among the points not yet covered, so the cover
+    * is the same on every run. Flat parts get large spheres, bends and sharp edges small ones. */
+  std::vector<CoverSphere> cover () const;
+  /** The sphere centred on point \a centre; false where too few weighted points lie near it. */
+  bool sphereAt (std::size_t centre, CoverSphere &sphere) const;
+
+  /** The points within \a radius of \a centre. */
+  void within (const Eigen::Vector3f &centre, float radius, std::vector<int> &indices) const;
+  /** The \a k points nearest to \a query (fewer if there are fewer), nearest first. With \a slack > 0 each may
+    * be up to 1 + slack times farther than the true one (far from the points an exact search visits most of
+    * the tree). Thread-safe. */
+  void nearest (const Eigen::Vector3f &query, int k, std::vector<int> &indices, float slack = 0.0f) const;
+  /** The same among the points within \a radius of \a query: cheap however far the query is from the points. */
+  void nearestWithin (const Eigen::Vector3f &query, int k, float radius, std::vector<int> &indices) const;
+  const std::vector<Eigen::Vector3f> &normals () const { return normals_; }
+
+  const std::vector<Eigen::Vector3f> &points () const { return points_; }
+  /** The tolerance in use, as a distance: the requested one, or the points' scatter where that is larger. */
+  float tolerance () const { return eps_; }
+  /** The points' RMS distance to their local quadric at the smallest radius (their residual scatter). */
+  float scatter () const { return scatter_; }
+  float diagonal () const { return diagonal_; }
+  /** The median distance from a point to its nearest neighbour. */
+  float spacing () const { return spacing_; }
+  /** How far a vertex may lie from the nearest point: a few spacings (a crease or corner the shrink rounded)
+    * plus the tolerance. */
+  float reach () const { return 3.0f * spacing_ + eps_; }
+
+private:
+  struct Fit;
+  Fit fitAt (const Eigen::Vector3f &c, float r, std::vector<int> &inside, std::vector<float> &d2) const;
+
+  const std::vector<Eigen::Vector3f> &points_, &normals_;
+  const std::vector<float> &weights_;
+  SphereCoverOptions options_;
+  std::vector<float> xyz_;
+  struct Index;
+  std::unique_ptr<Index> index_;
+  std::vector<std::size_t> order_;  // Morton order
+  float diagonal_ = 0.0f, spacing_ = 0.0f, r_min_ = 0.0f, r_max_ = 0.0f, eps_ = 0.0f, scatter_ = 0.0f;
+};
+
+/** SphereCover (points, normals, weights, options).cover (). */
 std::vector<CoverSphere> coverBySpheres (const std::vector<Eigen::Vector3f> &points,
                                          const std::vector<Eigen::Vector3f> &normals,
                                          const std::vector<float> &weights, const SphereCoverOptions &options);
 
-}  // namespace bayesmesh
-
-
-namespace bayesmesh {
-
 struct CoverMeshOptions
 {
-  int max_hole_edges = 200;  // boundary loops of at most this many edges are filled
-  bool sharpen_creases = true;  // sharpenCreases (mesh_sharpening.h) before the self-intersection check
-  double min_open_fragment = 0.05;  // open components below this share of the largest one's area are dropped
+  int max_hole_edges = 200;          // unsampled regions closed over with borders of at most this many edges
+  bool sharpen_creases = true;       // sharpenCreases (mesh_sharpening.h) at the end
+  double min_open_fragment = 0.05;   // open components below this share of the largest one's area are dropped
+  int refinement_rounds = 4;         // of adding vertices where points lie far from the mesh
+  int threads = 0;                   // 0: OpenMP's default
 };
 
 struct CoverMesh
 {
   std::vector<Eigen::Vector3f> vertices;     // the auxiliary vertices that are used
   std::vector<Eigen::Vector3f> normals;      // per vertex, oriented with the triangles
-  std::vector<std::array<int, 3>> triangles; // consistently oriented; outward on closed components
-  std::size_t holes_filled = 0;
+  std::vector<std::array<int, 3>> triangles; // consistently oriented, outward
+  std::size_t holes_filled = 0;              // unsampled regions the surface closes over
   std::size_t holes_left = 0;                // boundary loops of the result: the three below
-  std::size_t holes_over_limit = 0;          //   longer than max_hole_edges
-  std::size_t open_borders = 0;              //   turning like the border of an open surface
-  std::size_t holes_unfilled = 0;            //   not simple (a vertex on two loops), or ear clipping got stuck
+  std::size_t holes_over_limit = 0;          //   around unsampled regions with borders over max_hole_edges
+  std::size_t open_borders = 0;              //   the border of an open surface (a scan's edge)
+  std::size_t holes_unfilled = 0;            //   any other (none is expected)
+  std::size_t vertices_added = 0;            // by refinement, where points lay far from the mesh
+  std::size_t repaired_vertices = 0;         // where the labelling was not a manifold and was changed
+  std::size_t unrepaired_vertices = 0;       // where that failed (their triangles are removed)
 };
 
-/** Connects the cover's vertices into a manifold mesh (paper section 5). Each point belongs to the sphere
-  * whose centre is nearest (the Voronoi diagram of the centres, restricted to the sampled surface); two spheres
-  * are neighbours when neighbouring points belong to them (their spheres then intersect), and the triangles are
-  * the 3-cycles of that graph, after dropping one diagonal of every quad where four cells meet. Edges with more
-  * than two triangles and vertices whose triangles are not one fan keep the triangles that pass the normal test
-  * D = |n . N| >= 0.8 of (16)-(17) and are fairest by (18); triangles are oriented consistently (folds removed),
-  * holes up to max_hole_edges are filled by ear clipping (the border of an open surface is told from a hole by
-  * the way its loop turns) and large fills subdivided to the density around them, their new vertices faired
-  * (after Liepa 2003), creases are sharpened (mesh_sharpening.h), triangles that cut each other are removed
-  * and their holes refilled (up to six rounds), slivers, open fragments
-  * below min_open_fragment of the largest component's area and unused vertices are dropped, and closed
-  * components face outward. */
-CoverMesh meshSphereCover (const std::vector<Eigen::Vector3f> &points, const std::vector<CoverSphere> &spheres,
+/** Connects the cover's vertices into a triangle mesh (paper section 5), valid by construction.
+  *
+  * The vertices are tetrahedralised (Delaunay, exactly); their normals are oriented over the spheres that
+  * intersect, and each tetrahedron is inside or outside the surface as its circumcentre (its dual Voronoi
+  * vertex) lies behind or in front of its vertices' tangent planes. The mesh is the boundary between inside and
+  * outside tetrahedra: closed, consistently oriented and free of self-intersections because its faces are
+  * Delaunay faces, i.e. the restricted Delaunay triangulation of the vertices. Where that boundary is not a
+  * manifold (an edge with four faces, a vertex whose faces make two fans) the labels of the cheapest
+  * tetrahedra around the vertex change, the 1-rings of (16)-(18) deciding among the candidates (normal
+  * deviation D >= 0.8, then fairness). Where shrunk points lie farther than the tolerance allows from the mesh
+  * (thin parts, corners), spheres centred on them add vertices and the labelling runs again. Regions with no
+  * points on them are the surface closing over a hole: kept when their border is short (max_hole_edges),
+  * removed (left open) when long or where the surface is open (a single range scan). Creases are then
+  * sharpened (mesh_sharpening.h), undoing any move that would make triangles cut each other. */
+CoverMesh meshSphereCover (const SphereCover &cover, const std::vector<CoverSphere> &spheres,
                            const CoverMeshOptions &options);
 
 }  // namespace bayesmesh

@@ -38,7 +38,15 @@ public:
   void setMinOpenFragment (double fraction) { mesh_.min_open_fragment = fraction; }
   double getMinOpenFragment () const { return mesh_.min_open_fragment; }
 
+  /** Threads of the mesher's parallel parts (0, the default: OpenMP's choice). */
+  void setNumberOfThreads (int threads) { mesh_.threads = threads; }
+
   std::size_t getNumberOfSpheres () const { return spheres_; }
+  /** The tolerance the last run used, times the diagonal: the one set, or the shrunk points' own scatter across
+    * the surface where that is larger (no sphere could meet a tolerance below it). */
+  double getToleranceUsed () const { return tolerance_used_; }
+  /** Vertices the refinement added where points lay farther than the tolerance allows from the surface. */
+  std::size_t getVerticesAdded () const { return mesh_report_.vertices_added; }
   std::size_t getHolesFilled () const { return mesh_report_.holes_filled; }
   /** Boundary loops left open: over the size limit, open borders (the rim of an open surface) and holes that
     * could not be filled (getHolesLeft () is their sum). */
@@ -59,6 +67,7 @@ private:
   SphereCoverOptions cover_;
   CoverMeshOptions mesh_;
   std::size_t spheres_ = 0;
+  double tolerance_used_ = 0.0;
   CoverMesh mesh_report_;  // the counts of the last run (its arrays are left empty)
 };
 

@@ -10,6 +10,7 @@ namespace bayesmesh {
 namespace detail {
 
 inline float weightOf (const PointWeighted &p) { return p.weight; }
+inline double diagonalFraction (float distance, float diagonal) { return diagonal > 0.0f ? distance / diagonal : 0.0; }
 template <typename PointT>
 float weightOf (const PointT &)
 {
@@ -34,15 +35,15 @@ bayesmesh::CoverMesh bayesmesh::SphereCoverMesher<PointNT>::build ()
     normals.push_back (n.normalized ());
     weights.push_back (std::isfinite (detail::weightOf (p)) ? detail::weightOf (p) : 0.0f);
   }
-  const std::vector<CoverSphere> spheres = coverBySpheres (points, normals, weights, cover_);
+  const SphereCover cover (points, normals, weights, cover_);
+  const std::vector<CoverSphere> spheres = cover.cover ();
   spheres_ = spheres.size ();
-  CoverMesh mesh = meshSphereCover (points, spheres, mesh_);
-  mesh_report_ = CoverMesh ();
-  mesh_report_.holes_filled = mesh.holes_filled;
-  mesh_report_.holes_left = mesh.holes_left;
-  mesh_report_.holes_over_limit = mesh.holes_over_limit;
-  mesh_report_.open_borders = mesh.open_borders;
-  mesh_report_.holes_unfilled = mesh.holes_unfilled;
+  tolerance_used_ = detail::diagonalFraction (cover.tolerance (), cover.diagonal ());
+  CoverMesh mesh = meshSphereCover (cover, spheres, mesh_);
+  mesh_report_ = mesh;
+  mesh_report_.vertices.clear ();
+  mesh_report_.normals.clear ();
+  mesh_report_.triangles.clear ();
   return mesh;
 }
 
