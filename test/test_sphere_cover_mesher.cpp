@@ -223,7 +223,9 @@ TEST (SphereCoverMesher, SmallOpenFragmentsGoSmallClosedPiecesStay)
   o.shape = Shape::Sphere;
   o.num_points = 3000;
   o.scale = 0.07;  // a hemisphere of radius 0.07: 3 % of the patch's area, at its density
-  for (auto p : *test::sampleShape (o).cloud)
+  // Held by name: a range-for over *sampleShape (o).cloud would read a cloud freed with the temporary.
+  const auto dome = test::sampleShape (o);
+  for (auto p : *dome.cloud)
     if (p.z > 0.0f)
     {
       p.x += 1.0f;
@@ -241,7 +243,8 @@ TEST (SphereCoverMesher, SmallOpenFragmentsGoSmallClosedPiecesStay)
   small.num_points = 1500;
   small.scale = 0.17;
   small.noise = 0.005;
-  for (auto p : *test::sampleShape (small).cloud)
+  const auto little = test::sampleShape (small);
+  for (auto p : *little.cloud)
   {
     p.x += 2.0f;
     spheres->push_back (p);
