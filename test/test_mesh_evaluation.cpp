@@ -94,3 +94,36 @@ TEST (MeshEvaluation, ScaledAndPartialBoxes)
   EXPECT_NEAR (cut.edge_normal_error, 45.0, 1e-3);
   EXPECT_NEAR (cut.normal_error, 45.0, 1e-3);
 }
+
+TEST (MeshEvaluation, MeshSurfaceSamplesLikeTheShape)
+{
+  // The box as a mesh, sampled with noise, outliers and a ramp: on the box, the noise a fraction of its diagonal.
+  std::vector<Eigen::Vector3f> v;
+  test::Triangles t;
+  boxMesh (1.0, v, t);
+  const test::SurfaceModel model = test::meshSurface (v, t);
+  EXPECT_NEAR (model.area, test::area (Shape::Box), 1e-6);  // float vertices
+  test::SampleOptions o;
+  o.num_points = 50000;
+  o.noise = 0.002;
+  o.outlier_fraction = 0.1;
+  o.sampling = test::Sampling::Ramp;
+  o.sampling_ratio = 20.0;
+  const test::SampledCloud s = test::sampleSurface (model, o);
+  ASSERT_EQ (s.cloud->size (), 50000u);
+  const double sigma = 0.002 * test::diagonal (Shape::Box);
+  std::size_t outliers = 0;
+  double sum = 0.0;
+  for (std::size_t i = 0; i < s.cloud->size (); ++i)
+  {
+    outliers += s.is_outlier[i];
+    if (s.is_outlier[i])
+      continue;
+    ASSERT_LT (test::distanceToSurface (Shape::Box, s.true_point[i].cast<double> ()), 1e-6);
+    const double d = ((*s.cloud)[i].getVector3fMap () - s.true_point[i]).cast<double> ().norm ();
+    sum += d * d;
+  }
+  EXPECT_EQ (outliers, 5000u);
+  EXPECT_NEAR (std::sqrt (sum / 45000 / 3) / sigma, 1.0, 0.02);  // per-axis noise
+  EXPECT_NEAR (s.surface_density ({0, 0, 0.3}, {0, 0, 1}) / s.surface_density ({0, 0, -0.3}, {0, 0, -1}), 20.0, 1e-4);
+}

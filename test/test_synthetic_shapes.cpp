@@ -293,6 +293,81 @@ TEST(ExactGeometry, DistanceToSharpEdge)
   EXPECT_EQ(distanceToSharpEdge(Shape::Torus, {0.7, 0, 0}), std::numeric_limits<double>::infinity());
 }
 
+// Uneven sampling (the ramps and scan patterns): the counts follow the requested density, surface_density
+// says what it is, and a uniform sampling is the area-uniform one whatever the ratio.
+TEST(UnevenSampling, RampFollowsItsLinearDensity)
+{
+  SampleOptions o;
+  o.shape = Shape::Box;
+  o.num_points = 400000;
+  o.sampling = Sampling::Ramp;
+  o.sampling_ratio = 20.0;
+  o.sampling_axis = Eigen::Vector3d::UnitX();
+  const SampledCloud s = sampleShape(o);
+  // Slabs of the box's four side faces (constant cross-section along x) near either end: relative densities
+  // 1/20 + (19/20) t at t = 0.1 and 0.9.
+  std::size_t near = 0, far = 0;
+  for (const auto& p : s.true_point) {
+    if (std::abs(p.x()) > 0.499f) continue;  // the end faces
+    near += p.x() > -0.45f && p.x() < -0.35f;
+    far += p.x() > 0.35f && p.x() < 0.45f;
+  }
+  const double expected = (0.05 + 0.95 * 0.9) / (0.05 + 0.95 * 0.1);
+  EXPECT_NEAR(static_cast<double>(far) / near / expected, 1.0, 0.05);
+  // The local density integrates to the number of surface samples.
+  double integral = 0.0;
+  const auto uniform = sampleTrueSurface(Shape::Box, 200000, 3);
+  for (const auto& t : uniform) {
+    const Eigen::Vector3d q = t.cast<double>();
+    integral += s.surface_density(q, closestSurfaceNormal(Shape::Box, q));
+  }
+  EXPECT_NEAR(integral / uniform.size() * area(Shape::Box) / 400000.0, 1.0, 0.01);
+  // At the ends: the sparse end is 20 times sparser than the dense end.
+  EXPECT_NEAR(s.surface_density({0.5, 0, 0}, {1, 0, 0}) / s.surface_density({-0.5, 0, 0}, {-1, 0, 0}), 20.0, 1e-9);
+}
+
+TEST(UnevenSampling, ScanIsDenseFacingTheScannerAndSparseAtGrazingAngles)
+{
+  SampleOptions o;
+  o.shape = Shape::Sphere;
+  o.num_points = 400000;
+  o.sampling = Sampling::Scan;
+  o.sampling_ratio = 50.0;
+  const SampledCloud s = sampleShape(o);
+  // Equal-area zones (a zone's area is proportional to its height): z > 0.9 faces the scanner, |z| < 0.05 grazes it,
+  // z < -0.9 is behind.
+  std::size_t facing = 0, grazing = 0, behind = 0;
+  for (const auto& p : s.true_point) {
+    facing += p.z() > 0.9f;
+    grazing += std::abs(p.z()) < 0.05f;
+    behind += p.z() < -0.9f;
+  }
+  // Mean relative density over each zone: 1/50 + (49/50) mean(z) for the facing one, about 1/50 elsewhere.
+  const double f = 0.02 + 0.98 * 0.95, g = 0.02 + 0.98 * 0.0125;
+  EXPECT_NEAR(static_cast<double>(facing) / behind / (f / 0.02), 1.0, 0.1);
+  EXPECT_NEAR(static_cast<double>(facing) / grazing / (f / g), 1.0, 0.1);
+  EXPECT_NEAR(s.surface_density({0, 0, 1}, {0, 0, 1}) / s.surface_density({1, 0, 0}, {1, 0, 0}), 50.0, 1e-9);
+  // Either orientation of the normal gives the density.
+  EXPECT_EQ(s.surface_density({0, 0, 1}, {0, 0, 1}), s.surface_density({0, 0, 1}, {0, 0, -1}));
+}
+
+TEST(UnevenSampling, UniformIgnoresTheRatio)
+{
+  SampleOptions o;
+  o.shape = Shape::Torus;
+  o.num_points = 20000;
+  o.noise = 0.01;
+  o.outlier_fraction = 0.1;
+  const SampledCloud a = sampleShape(o);
+  o.sampling_ratio = 20.0;  // Sampling::Uniform
+  const SampledCloud b = sampleShape(o);
+  ASSERT_EQ(a.cloud->size(), b.cloud->size());
+  for (std::size_t i = 0; i < a.cloud->size(); ++i) ASSERT_EQ((*a.cloud)[i].getVector3fMap(), (*b.cloud)[i].getVector3fMap());
+  EXPECT_NEAR(a.surface_density({0.7, 0, 0}, {1, 0, 0}), 18000.0 / area(Shape::Torus), 1e-6);
+  o.sampling_ratio = 0.5;
+  EXPECT_THROW(sampleShape(o), std::invalid_argument);
+}
+
 TEST(SampleOptionsValidation, BadOptionsThrow)
 {
   SampleOptions o;

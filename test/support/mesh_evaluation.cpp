@@ -4,6 +4,7 @@
 #include <cmath>
 #include <limits>
 #include <map>
+#include <memory>
 #include <random>
 #include <stdexcept>
 
@@ -119,6 +120,43 @@ class MeshTruth : public GroundTruth {
 };
 
 }  // namespace
+
+SurfaceModel meshSurface(const std::vector<Eigen::Vector3f>& vertices, const Triangles& triangles)
+{
+  auto cumulative = std::make_shared<std::vector<double>>();
+  auto corners = std::make_shared<std::vector<std::array<Eigen::Vector3d, 3>>>();
+  double total = 0.0;
+  SurfaceModel model;
+  model.lo = Eigen::Vector3d::Constant(kInf);
+  model.hi = Eigen::Vector3d::Constant(-kInf);
+  for (const auto& t : triangles) {
+    const std::array<Eigen::Vector3d, 3> c = {corner(vertices, t[0]), corner(vertices, t[1]), corner(vertices, t[2])};
+    total += 0.5 * (c[1] - c[0]).cross(c[2] - c[0]).norm();
+    cumulative->push_back(total);
+    corners->push_back(c);
+    for (const auto& p : c) {
+      model.lo = model.lo.cwiseMin(p);
+      model.hi = model.hi.cwiseMax(p);
+    }
+  }
+  if (!(total > 0.0)) throw std::invalid_argument("meshSurface: the mesh has no area");
+  model.area = total;
+  model.draw = [cumulative, corners, total](const std::function<double()>& uniform) {
+    const double pick = uniform() * total;
+    const std::size_t f = std::min<std::size_t>(
+        std::upper_bound(cumulative->begin(), cumulative->end(), pick) - cumulative->begin(), cumulative->size() - 1);
+    double u = uniform(), v = uniform();
+    if (u + v > 1.0) {  // fold the parallelogram back onto the triangle
+      u = 1.0 - u;
+      v = 1.0 - v;
+    }
+    const auto& c = (*corners)[f];
+    const Eigen::Vector3d n = (c[1] - c[0]).cross(c[2] - c[0]);
+    return std::make_pair(Eigen::Vector3d(c[0] + u * (c[1] - c[0]) + v * (c[2] - c[0])),
+                          Eigen::Vector3d(n.norm() > 0.0 ? Eigen::Vector3d(n.normalized()) : Eigen::Vector3d::UnitZ()));
+  };
+  return model;
+}
 
 Eigen::Vector3d closestPointOnTriangle(const Eigen::Vector3d& p, const Eigen::Vector3d& a, const Eigen::Vector3d& b,
                                        const Eigen::Vector3d& c)

@@ -40,6 +40,10 @@ class TriangleMeshDistance {
 std::vector<Eigen::Vector3f> sampleMesh(const std::vector<Eigen::Vector3f>& vertices, const Triangles& triangles,
                                         std::size_t n, std::uint64_t seed, std::vector<int>* owner = nullptr);
 
+// A triangle mesh as a SurfaceModel (synthetic_shapes.h), so that sampleSurface draws noisy, unevenly sampled
+// clouds with outliers from it; the normals are the faces' (either orientation). Holds copies of the arrays.
+SurfaceModel meshSurface(const std::vector<Eigen::Vector3f>& vertices, const Triangles& triangles);
+
 // The closest point of triangle (a, b, c) to p.
 Eigen::Vector3d closestPointOnTriangle(const Eigen::Vector3d& p, const Eigen::Vector3d& a, const Eigen::Vector3d& b,
                                        const Eigen::Vector3d& c);

@@ -22,7 +22,9 @@ constexpr double kTorusMinor = 0.2;
 constexpr double kPlaneHalf = 0.5;
 
 // Independent streams per purpose, so e.g. changing the noise level keeps the same surface samples.
-enum Stream : std::uint64_t { kSurfaceStream, kNoiseStream, kOutlierStream, kShuffleStream, kTrueSurfaceStream };
+enum Stream : std::uint64_t {
+  kSurfaceStream, kNoiseStream, kOutlierStream, kShuffleStream, kTrueSurfaceStream, kSamplingStream
+};
 
 // splitmix64 finaliser: decorrelates (seed, stream) pairs.
 std::uint64_t streamSeed(std::uint64_t seed, std::uint64_t stream)
@@ -79,8 +81,20 @@ Eigen::Vector3d bboxHalf(Shape shape)
   throw std::invalid_argument("bad shape");
 }
 
-// One area-uniform sample of the surface at scale 1.
-Eigen::Vector3d surfaceSample(Shape shape, Random& rng)
+// Numbers in [0, 1) from a caller's source, with Random's interval transform (for SurfaceModel::draw).
+class Uniforms {
+ public:
+  explicit Uniforms(const std::function<double()>& source) : source_(source) {}
+  double uniform() { return source_(); }
+  double uniform(double a, double b) { return a + (b - a) * uniform(); }
+
+ private:
+  const std::function<double()>& source_;
+};
+
+// One area-uniform sample of the surface at scale 1 (Rng: Random or Uniforms).
+template <typename Rng>
+Eigen::Vector3d surfaceSample(Shape shape, Rng& rng)
 {
   switch (shape) {
     case Shape::Sphere: {  // Archimedes: z uniform gives uniform area
@@ -230,6 +244,23 @@ const char* shapeName(Shape shape)
 
 double diagonal(Shape shape, double scale) { return 2.0 * bboxHalf(shape).norm() * scale; }
 
+double area(Shape shape, double scale)
+{
+  const double s2 = scale * scale;
+  switch (shape) {
+    case Shape::Sphere: return 4.0 * kPi * kSphereRadius * kSphereRadius * s2;
+    case Shape::Box: {
+      const Eigen::Vector3d e = 2.0 * boxHalf();
+      return 2.0 * (e.x() * e.y() + e.y() * e.z() + e.x() * e.z()) * s2;
+    }
+    case Shape::Cylinder:
+      return (2.0 * kPi * kCylinderRadius * 2.0 * kCylinderHalfHeight + 2.0 * kPi * kCylinderRadius * kCylinderRadius) * s2;
+    case Shape::Torus: return 4.0 * kPi * kPi * kTorusMajor * kTorusMinor * s2;
+    case Shape::Plane: return 4.0 * kPlaneHalf * kPlaneHalf * s2;
+  }
+  throw std::invalid_argument("bad shape");
+}
+
 double distanceToSurface(Shape shape, const Eigen::Vector3d& p, double scale)
 {
   return unitDistance(shape, p / scale) * scale;
@@ -247,8 +278,23 @@ double distanceToSharpEdge(Shape shape, const Eigen::Vector3d& p, double scale)
 
 SampledCloud sampleShape(const SampleOptions& o)
 {
+  SurfaceModel model;
+  const Shape shape = o.shape;
+  model.draw = [shape](const std::function<double()>& uniform) {
+    Uniforms rng(uniform);
+    const Eigen::Vector3d p = surfaceSample(shape, rng);
+    return std::make_pair(p, unitNormal(shape, p));
+  };
+  model.lo = -bboxHalf(o.shape);
+  model.hi = bboxHalf(o.shape);
+  model.area = area(o.shape);
+  return sampleSurface(model, o);
+}
+
+SampledCloud sampleSurface(const SurfaceModel& model, const SampleOptions& o)
+{
   if (!(o.noise >= 0.0) || !(o.outlier_margin >= 0.0) || !(o.outlier_fraction >= 0.0 && o.outlier_fraction <= 1.0) ||
-      !(o.scale > 0.0))
+      !(o.scale > 0.0) || !(o.sampling_ratio >= 1.0) || !(o.sampling_axis.norm() > 0.0) || !(model.area > 0.0))
     throw std::invalid_argument("sampleShape: bad options");
 
   const std::size_t n = o.num_points;
@@ -256,21 +302,56 @@ SampledCloud sampleShape(const SampleOptions& o)
       std::min<std::size_t>(n, static_cast<std::size_t>(std::llround(o.outlier_fraction * static_cast<double>(n))));
   const std::size_t num_surface = n - num_outliers;
 
+  // The sampling pattern's relative density in (0, 1] at a surface point with normal nrm; the samples are drawn
+  // area-uniformly and kept with that probability (from a stream of their own, so that a uniform sampling draws
+  // exactly the numbers it always did).
+  const Eigen::Vector3d axis = o.sampling_axis.normalized();
+  double reach_lo = 0.0, reach_hi = 0.0;  // the surface's extent along the axis
+  for (int a = 0; a < 3; ++a) {
+    reach_lo += std::min(axis[a] * model.lo[a], axis[a] * model.hi[a]);
+    reach_hi += std::max(axis[a] * model.lo[a], axis[a] * model.hi[a]);
+  }
+  const double floor = 1.0 / o.sampling_ratio;
+  const Sampling sampling = o.sampling_ratio > 1.0 ? o.sampling : Sampling::Uniform;
+  auto relative = [=](const Eigen::Vector3d& p, const Eigen::Vector3d& nrm) {
+    switch (sampling) {
+      case Sampling::Uniform: return 1.0;
+      case Sampling::Ramp: {
+        const double t = std::clamp((axis.dot(p) - reach_lo) / std::max(reach_hi - reach_lo, 1e-300), 0.0, 1.0);
+        return floor + (1.0 - floor) * t;
+      }
+      case Sampling::Scan: return floor + (1.0 - floor) * std::max(0.0, nrm.dot(axis));
+    }
+    return 1.0;
+  };
+
   // Generated in unit coordinates; noise and margin are fractions of the diagonal, so they scale along.
+  const double diag = (model.hi - model.lo).norm();
   std::vector<Eigen::Vector3d> point(n), truth(n);
   std::vector<std::uint8_t> outlier(n, 0);
   Random surface_rng(streamSeed(o.seed, kSurfaceStream));
   Random noise_rng(streamSeed(o.seed, kNoiseStream));
-  const double sigma = o.noise * diagonal(o.shape);
+  Random sampling_rng(streamSeed(o.seed, kSamplingStream));
+  const std::function<double()> surface_uniform = [&] { return surface_rng.uniform(); };
+  const double sigma = o.noise * diag;
+  std::size_t drawn = 0;
   for (std::size_t i = 0; i < num_surface; ++i) {
-    truth[i] = surfaceSample(o.shape, surface_rng);
+    for (;;) {
+      const auto [p, nrm] = model.draw(surface_uniform);
+      ++drawn;
+      if (sampling == Sampling::Uniform || sampling_rng.uniform() < relative(p, nrm)) {
+        truth[i] = p;
+        break;
+      }
+    }
     const Eigen::Vector3d e(noise_rng.normal(), noise_rng.normal(), noise_rng.normal());
     point[i] = truth[i] + sigma * e;
   }
   Random outlier_rng(streamSeed(o.seed, kOutlierStream));
-  const Eigen::Vector3d half = bboxHalf(o.shape) + Eigen::Vector3d::Constant(o.outlier_margin * diagonal(o.shape));
+  const Eigen::Vector3d margin = Eigen::Vector3d::Constant(o.outlier_margin * diag);
+  const Eigen::Vector3d lo = model.lo - margin, hi = model.hi + margin;
   for (std::size_t i = num_surface; i < n; ++i) {
-    for (int a = 0; a < 3; ++a) point[i][a] = outlier_rng.uniform(-half[a], half[a]);
+    for (int a = 0; a < 3; ++a) point[i][a] = outlier_rng.uniform(lo[a], hi[a]);
     truth[i] = point[i];
     outlier[i] = 1;
   }
@@ -297,6 +378,13 @@ SampledCloud sampleShape(const SampleOptions& o)
   out.cloud->height = 1;
   out.cloud->is_dense = true;
   out.is_outlier = std::move(outlier);
+  // Area-uniform draws at drawn / area per unit area, each kept with probability relative (p, n).
+  const double per_area = static_cast<double>(drawn) / (model.area * o.scale * o.scale);
+  const double scale = o.scale;
+  out.surface_density = [=](const Eigen::Vector3d& p, const Eigen::Vector3d& nrm) {
+    const Eigen::Vector3d q = p / scale;
+    return per_area * std::max(relative(q, nrm), relative(q, -nrm));
+  };
   return out;
 }
 
@@ -317,6 +405,17 @@ SampledCloud sampleNoisy(Shape shape, std::size_t num_points, std::uint64_t seed
   o.num_points = num_points;
   o.noise = 0.005;
   o.outlier_fraction = 0.05;
+  o.seed = seed;
+  return sampleShape(o);
+}
+
+SampledCloud sampleHeavy(Shape shape, std::size_t num_points, double noise, double outliers, std::uint64_t seed)
+{
+  SampleOptions o;
+  o.shape = shape;
+  o.num_points = num_points;
+  o.noise = noise;
+  o.outlier_fraction = outliers;
   o.seed = seed;
   return sampleShape(o);
 }

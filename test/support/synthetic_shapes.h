@@ -6,6 +6,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -27,6 +28,14 @@ enum class Shape { Sphere, Box, Cylinder, Torus, Plane };
 Shape shapeFromName(const std::string& name);
 const char* shapeName(Shape shape);  // the inverse, lower case
 
+// How the surface samples are spread over the surface (noise and outliers come on top, unchanged).
+//   Uniform  area-uniform.
+//   Ramp     a linear ramp along sampling_axis: sampling_ratio times denser at the far end than at the near one.
+//   Scan     as a range scanner looking along -sampling_axis sees it: the density follows the facing,
+//            1/ratio + (1 - 1/ratio) max(0, n . axis), so faces turned to the scanner are sampling_ratio times
+//            denser than grazing parts and the far side.
+enum class Sampling { Uniform, Ramp, Scan };
+
 struct SampleOptions {
   Shape shape = Shape::Box;
   std::size_t num_points = 100000;  // total, outliers included
@@ -35,13 +44,31 @@ struct SampleOptions {
   double outlier_margin = 0.1;      // growth of the bbox on each side, fraction of the diagonal
   double scale = 1.0;               // multiplies all coordinates (for scale-invariance tests)
   std::uint64_t seed = 1;
+  Sampling sampling = Sampling::Uniform;
+  double sampling_ratio = 1.0;      // densest / sparsest sampling density, >= 1 (Ramp, Scan)
+  Eigen::Vector3d sampling_axis = Eigen::Vector3d::UnitZ();  // the ramp's direction, or toward the scanner
 };
 
 struct SampledCloud {
   pcl::PointCloud<pcl::PointXYZ>::Ptr cloud;
   std::vector<std::uint8_t> is_outlier;     // per point
   std::vector<Eigen::Vector3f> true_point;  // noise-free surface sample each point came from (outliers: the point)
+  // Surface samples per unit area the cloud was drawn with, at a true surface point p with unit normal n (either
+  // orientation): the local sampling density, whose 1 / sqrt is the local spacing.
+  std::function<double(const Eigen::Vector3d& p, const Eigen::Vector3d& n)> surface_density;
 };
+
+// A surface to sample: draw(uniform) returns one area-uniform point of it and the unit normal there, uniform()
+// giving numbers in [0, 1); lo and hi bound it (the outliers fill that box grown by the margin, the noise is a
+// fraction of its diagonal), area is its area.
+struct SurfaceModel {
+  std::function<std::pair<Eigen::Vector3d, Eigen::Vector3d>(const std::function<double()>& uniform)> draw;
+  Eigen::Vector3d lo, hi;
+  double area = 0.0;
+};
+
+// sampleShape on any surface (sampleShape is this on the shape's model; options.shape is not read).
+SampledCloud sampleSurface(const SurfaceModel& surface, const SampleOptions& options);
 
 // Area-uniform surface samples plus noise, with round(outlier_fraction * num_points) outliers shuffled in
 // among them. Throws std::invalid_argument for negative noise/margin, a fraction outside [0, 1] or scale <= 0.
@@ -52,6 +79,12 @@ SampledCloud sampleNoisy(Shape shape, std::size_t num_points, std::uint64_t seed
 
 // Bounding-box diagonal of the true surface.
 double diagonal(Shape shape, double scale = 1.0);
+
+// Area of the true surface.
+double area(Shape shape, double scale = 1.0);
+
+// The issues' harder inputs: noise (fraction of the diagonal) and uniform outliers (fraction of the points).
+SampledCloud sampleHeavy(Shape shape, std::size_t num_points, double noise, double outliers, std::uint64_t seed);
 
 // Exact unsigned distance from p to the true surface.
 double distanceToSurface(Shape shape, const Eigen::Vector3d& p, double scale = 1.0);
