@@ -39,6 +39,13 @@ constexpr std::size_t kFillVertex = std::numeric_limits<std::size_t>::max ();
 constexpr double kOversizedFill = 0.8;
 // A face whose circumradius exceeds this many times its vertices' largest sphere is wider than they reach.
 constexpr double kOversizedFace = 1.0;
+// A vertex this flat (CoverSphere::flatness) may seed the orientation of its group.
+constexpr float kFlatSeed = 0.5f;
+// The nearest vertices looked up for each point.
+constexpr int kNearestVertices = 4;
+// A point whose second nearest vertex is at most this many point spacings farther than its nearest lies where
+// their cells meet.
+constexpr float kCellsMeet = 2.0f;
 // Shrunk points whose tangent planes decide a circumcentre's side, found within this slack of the nearest
 // (a circumcentre deep inside has most points at about the same distance: an exact search visits them all).
 constexpr int kVoters = 8;
@@ -120,8 +127,9 @@ private:
 
   bool real (int v) const { return !dt.isBoundingVertex (v); }
   int boundingCount (int t) const;
-  int addVertex (const Eigen::Vector3f &position, const Eigen::Vector3f &normal, float radius);
-  void orientNormals (const std::vector<CoverSphere> &spheres, const std::vector<int> &ids);
+  int addVertex (const CoverSphere &sphere);
+  void nearestVertices ();
+  void orientNormals ();
   void orientPoints ();
   /** Hoppe's signed distance at x: the mean over the nearest shrunk points of their oriented planes' (scratch
     * \a near). */
@@ -151,12 +159,16 @@ private:
   float far = 0.0f;                      // the distance beyond which a point is unexplained
   std::vector<Eigen::Vector3f> normal;   // per DT vertex, oriented (bounding vertices: zero)
   std::vector<float> radius;             // per DT vertex, its sphere's
+  std::vector<float> flatness;           // per DT vertex, its sphere's quadric's (CoverSphere::flatness)
   std::vector<float> fill_scale;         // per DT vertex made in a fill, the edge length it was made for
   std::vector<char> inside, fixed;       // per tetrahedron
   std::vector<std::uint8_t> flips;
   std::vector<float> cost;               // of changing a tetrahedron's label
   std::vector<float> vote;               // the label's evidence, in [-1, 1]: negative inside
   std::vector<Eigen::Vector3f> point_normal;  // per point, oriented as its surest nearby vertex
+  std::vector<int> vertex_ids;           // DT vertex of each row of the nearest-vertex search
+  std::vector<int> point_vertex;         // per point, its kNearestVertices nearest (rows of vertex_ids)
+  std::vector<float> point_vertex_d2;
   mutable std::vector<int> star_mark;    // per tetrahedron: index in the star being analysed, or -1
   // The surface: triangles over DT vertex ids; those through a bounding vertex are not kept but their real
   // edges are the open border.
@@ -198,11 +210,9 @@ RestrictedDelaunay::RestrictedDelaunay (const SphereCover &c, const std::vector<
   normal.assign (DelaunayTetrahedralisation::kBoundingVertices, Eigen::Vector3f::Zero ());
   radius.assign (DelaunayTetrahedralisation::kBoundingVertices, 0.0f);
   fill_scale.assign (DelaunayTetrahedralisation::kBoundingVertices, 0.0f);
-  std::vector<int> ids;
-  ids.reserve (spheres.size ());
+  flatness.assign (DelaunayTetrahedralisation::kBoundingVertices, 0.0f);
   for (const auto &s : spheres)
-    ids.push_back (addVertex (s.vertex, s.normal, s.radius));
-  orientNormals (spheres, ids);
+    addVertex (s);
 }
 
 int RestrictedDelaunay::boundingCount (int t) const
@@ -213,44 +223,95 @@ int RestrictedDelaunay::boundingCount (int t) const
   return count;
 }
 
-int RestrictedDelaunay::addVertex (const Eigen::Vector3f &position, const Eigen::Vector3f &n, float reach)
+int RestrictedDelaunay::addVertex (const CoverSphere &s)
 {
   const int before = dt.vertexCount ();
-  const int v = dt.insert (position.cast<double> ());
+  const int v = dt.insert (s.vertex.cast<double> ());
   if (v >= before)
   {
-    normal.push_back (n);
-    radius.push_back (reach);
+    normal.push_back (s.normal);
+    radius.push_back (s.radius);
+    flatness.push_back (s.flatness);
     fill_scale.push_back (0.0f);
   }
   return v;
 }
 
-// Hoppe's orientation over the spheres that intersect (the paper's connectivity): a spanning tree that takes
-// the pairs whose relative orientation is surest first (sameFacing). Each connected group starts from its
-// vertex farthest along x, facing away from the group's centroid.
-void RestrictedDelaunay::orientNormals (const std::vector<CoverSphere> &spheres, const std::vector<int> &ids)
+// Each point's nearest vertices, for the adjacency of the vertices' cells on the surface and the points'
+// orientation.
+void RestrictedDelaunay::nearestVertices ()
+{
+  std::vector<float> xyz;
+  vertex_ids.clear ();
+  for (int v = DelaunayTetrahedralisation::kBoundingVertices; v < dt.vertexCount (); ++v)
+  {
+    const Eigen::Vector3f p = dt.position (v).cast<float> ();
+    xyz.insert (xyz.end (), {p.x (), p.y (), p.z ()});
+    vertex_ids.push_back (v);
+  }
+  std::vector<float> query;
+  query.reserve (3 * points.size ());
+  for (const auto &p : points)
+    query.insert (query.end (), {p.x (), p.y (), p.z ()});
+  nearestTargets (xyz, query, kNearestVertices, o.threads, point_vertex, point_vertex_d2);
+}
+
+// Hoppe's orientation over the vertices whose cells meet on the surface (the paper's connectivity, read off
+// the points: a point about as near to its second nearest vertex as to its nearest lies where their cells
+// meet; across a gap or a thin part no point does): a spanning tree that takes the pairs whose relative
+// orientation is surest first (sameFacing). Each connected group starts from its vertex farthest along x,
+// facing away from the group's centroid. (Delaunay edges between intersecting spheres also joined the facing
+// sides of a gap: a fifth of the dragon's vertex normals disagreed with their faces.)
+void RestrictedDelaunay::orientNormals ()
 {
   const int n = dt.vertexCount ();
-  std::vector<int> sphere_of (n, -1);
-  for (std::size_t s = 0; s < ids.size (); ++s)
-    if (sphere_of[ids[s]] < 0)
-      sphere_of[ids[s]] = static_cast<int> (s);
-  // Delaunay edges between vertices whose spheres intersect.
+  const float meet = kCellsMeet * cover.spacing ();
   std::vector<std::uint64_t> keys;
-  for (int t = 0; t < dt.tetCapacity (); ++t)
-    if (dt.alive (t))
-      for (int i = 0; i < 4; ++i)
-        for (int j = i + 1; j < 4; ++j)
-        {
-          const int a = dt.tet (t)[i], b = dt.tet (t)[j];
-          if (real (a) && real (b))
-            keys.push_back (edgeKey (a, b));
-        }
+  for (std::size_t i = 0; i < points.size (); ++i)
+  {
+    const int a = point_vertex[i * kNearestVertices], b = point_vertex[i * kNearestVertices + 1];
+    if (a < 0 || b < 0)
+      continue;
+    const float da = std::sqrt (point_vertex_d2[i * kNearestVertices]), db = std::sqrt (point_vertex_d2[i * kNearestVertices + 1]);
+    if (db - da <= meet)
+      keys.push_back (edgeKey (vertex_ids[a], vertex_ids[b]));
+  }
+  // Cells that meet along a sharp edge hold vertices on the edge, whose normal is one face's and says nothing
+  // of the other face's vertices (their pair is coplanar with one normal): pairs one cell further, across the
+  // edge, do. So also Delaunay edges between intersecting spheres whose midpoint lies on the surface (near a
+  // point: an edge across a gap has its midpoint in the gap).
+  {
+    const std::size_t cell_pairs = keys.size ();
+    std::vector<std::uint64_t> spanning;
+    for (int t = 0; t < dt.tetCapacity (); ++t)
+      if (dt.alive (t))
+        for (int i = 0; i < 4; ++i)
+          for (int j = i + 1; j < 4; ++j)
+          {
+            const int a = dt.tet (t)[i], b = dt.tet (t)[j];
+            if (real (a) && real (b) && (dt.position (a) - dt.position (b)).norm () <= radius[a] + radius[b])
+              spanning.push_back (edgeKey (a, b));
+          }
+    std::sort (spanning.begin (), spanning.end ());
+    spanning.erase (std::unique (spanning.begin (), spanning.end ()), spanning.end ());
+    std::vector<char> on_surface (spanning.size (), 0);
+    const float reach = cover.reach ();
+#pragma omp parallel for schedule(static) num_threads(threadCount (o.threads))
+    for (std::size_t e = 0; e < spanning.size (); ++e)
+    {
+      thread_local std::vector<int> near;
+      const int a = static_cast<int> (spanning[e] >> 32), b = static_cast<int> (spanning[e] & 0xffffffffu);
+      cover.nearestWithin ((0.5 * (dt.position (a) + dt.position (b))).cast<float> (), 1, reach, near);
+      on_surface[e] = !near.empty ();
+    }
+    for (std::size_t e = 0; e < spanning.size (); ++e)
+      if (on_surface[e])
+        keys.push_back (spanning[e]);
+    (void) cell_pairs;
+  }
   std::sort (keys.begin (), keys.end ());
   keys.erase (std::unique (keys.begin (), keys.end ()), keys.end ());
   std::vector<std::vector<std::pair<float, int>>> adjacent (n);
-  std::vector<std::pair<float, int>> shortest (n, {std::numeric_limits<float>::infinity (), -1});
   for (const auto key : keys)
   {
     const int a = static_cast<int> (key >> 32), b = static_cast<int> (key & 0xffffffffu);
@@ -258,26 +319,43 @@ void RestrictedDelaunay::orientNormals (const std::vector<CoverSphere> &spheres,
     const float length = d.norm ();
     if (!(length > 0.0f))
       continue;
-    const float weight = 2.0f - std::abs (sameFacing (normal[a], normal[b], d / length));
-    const CoverSphere &sa = spheres[sphere_of[a]], &sb = spheres[sphere_of[b]];
-    const bool intersect = (points[sa.centre] - points[sb.centre]).norm () <= sa.radius + sb.radius;
-    if (intersect)
-    {
-      adjacent[a].push_back ({weight, b});
-      adjacent[b].push_back ({weight, a});
-    }
-    if (length < shortest[a].first)
-      shortest[a] = {length, b};
-    if (length < shortest[b].first)
-      shortest[b] = {length, a};
+    // A crease or corner vertex's normal is one face's (or a blend) and tells little of the other faces': its
+    // pairs are trusted as far as it is flat, so that the tree crosses a sharp edge between face vertices and
+    // reaches the edge's own last (an exact cylinder's rim vertices, each with a side's or a cap's normal, turned
+    // the whole side over).
+    const float trust = std::min (flatness[a], flatness[b]);
+    const float weight = 2.0f - trust * std::abs (sameFacing (normal[a], normal[b], d / length));
+    adjacent[a].push_back ({weight, b});
+    adjacent[b].push_back ({weight, a});
   }
-  // A vertex whose sphere meets no other's is tied to its nearest Delaunay neighbour.
-  for (int v = DelaunayTetrahedralisation::kBoundingVertices; v < n; ++v)
-    if (adjacent[v].empty () && shortest[v].second >= 0)
-    {
-      adjacent[v].push_back ({1.0f, shortest[v].second});
-      adjacent[shortest[v].second].push_back ({1.0f, v});
-    }
+  // A vertex that is no point's nearest (a sphere's vertex off its points, the surface there taken by its
+  // neighbours) is tied to its nearest Delaunay neighbour; a fill's vertex keeps facing out with its face.
+  {
+    std::vector<std::pair<float, int>> shortest (n, {std::numeric_limits<float>::infinity (), -1});
+    for (int t = 0; t < dt.tetCapacity (); ++t)
+      if (dt.alive (t))
+        for (int i = 0; i < 4; ++i)
+          for (int j = i + 1; j < 4; ++j)
+          {
+            const int a = dt.tet (t)[i], b = dt.tet (t)[j];
+            if (!real (a) || !real (b))
+              continue;
+            const float length = static_cast<float> ((dt.position (a) - dt.position (b)).norm ());
+            if (length < shortest[a].first && adjacent[a].empty ())
+              shortest[a] = {length, b};
+            if (length < shortest[b].first && adjacent[b].empty ())
+              shortest[b] = {length, a};
+          }
+    for (int v = DelaunayTetrahedralisation::kBoundingVertices; v < n; ++v)
+      if (adjacent[v].empty () && fill_scale[v] == 0.0f && shortest[v].second >= 0)
+      {
+        const int w = shortest[v].second;
+        const Eigen::Vector3f d = (dt.position (w) - dt.position (v)).cast<float> ();
+        const float weight = 2.0f - std::abs (sameFacing (normal[v], normal[w], d.normalized ()));
+        adjacent[v].push_back ({weight, w});
+        adjacent[w].push_back ({weight, v});
+      }
+  }
 
   // Groups, their centroids, and Prim's tree from each group's seed.
   std::vector<int> group (n, -1);
@@ -311,7 +389,12 @@ void RestrictedDelaunay::orientNormals (const std::vector<CoverSphere> &spheres,
   std::vector<int> by_x;
   for (int v = DelaunayTetrahedralisation::kBoundingVertices; v < n; ++v)
     by_x.push_back (v);
+  // Flat vertices first (a crease vertex's facing says little, and a seed's decides its whole group), each
+  // kind from the largest x.
   std::sort (by_x.begin (), by_x.end (), [&] (int a, int b) {
+    const bool fa = flatness[a] >= kFlatSeed, fb = flatness[b] >= kFlatSeed;
+    if (fa != fb)
+      return fa;
     const double xa = dt.position (a).x (), xb = dt.position (b).x ();
     return xa != xb ? xa > xb : a < b;
   });
@@ -319,11 +402,13 @@ void RestrictedDelaunay::orientNormals (const std::vector<CoverSphere> &spheres,
   using Entry = std::tuple<float, int, int>;  // weight, vertex, from
   for (const int seed : by_x)
   {
-    if (done[seed])
-      continue;
+    if (done[seed] || adjacent[seed].empty ())
+      continue;  // (a vertex whose cell meets no other keeps its facing: a fill's faces out already)
     const Eigen::Vector3f away = (dt.position (seed) - centroid[group[seed]]).cast<float> ();
     if (normal[seed].dot (away) < 0.0f || (normal[seed].dot (away) == 0.0f && normal[seed].x () < 0.0f))
       normal[seed] = -normal[seed];
+    if (std::getenv ("BM_DEBUG"))
+      std::fprintf (stderr, "seed v%d p (%.3f %.3f %.3f) n (%.2f %.2f %.2f) group size centroid (%.3f %.3f %.3f) adj %zu\n", seed, dt.position (seed).x (), dt.position (seed).y (), dt.position (seed).z (), normal[seed].x (), normal[seed].y (), normal[seed].z (), centroid[group[seed]].x (), centroid[group[seed]].y (), centroid[group[seed]].z (), adjacent[seed].size ());
     std::priority_queue<Entry, std::vector<Entry>, std::greater<Entry>> queue;
     done[seed] = 1;
     for (const auto &[w, x] : adjacent[seed])
@@ -342,6 +427,27 @@ void RestrictedDelaunay::orientNormals (const std::vector<CoverSphere> &spheres,
         if (!done[x])
           queue.push ({wx, x, v});
     }
+  }
+  // The tree decides each vertex by one pair; a vertex whose neighbours, all weighed by their confidence, say
+  // otherwise turns (a few rounds, Jacobi): a corner vertex whose every pair is unsure is decided by all of them.
+  for (int round = 0; round < (std::getenv ("BM_NOCONSENSUS") ? 0 : 4); ++round)
+  {
+    std::vector<int> turn;
+    for (int v = DelaunayTetrahedralisation::kBoundingVertices; v < n; ++v)
+    {
+      float sum = 0.0f;
+      for (const auto &[w, x] : adjacent[v])
+      {
+        const Eigen::Vector3f d = (dt.position (v) - dt.position (x)).cast<float> ();
+        sum += sameFacing (normal[x], normal[v], d.normalized ());
+      }
+      if (sum < 0.0f)
+        turn.push_back (v);
+    }
+    for (const int v : turn)
+      normal[v] = -normal[v];
+    if (turn.empty ())
+      break;
   }
 }
 
@@ -364,22 +470,8 @@ double RestrictedDelaunay::signedDistance (const Eigen::Vector3d &x, std::vector
 // Each shrunk point's normal faces as the one of its four nearest vertices whose relative orientation is surest.
 void RestrictedDelaunay::orientPoints ()
 {
-  std::vector<float> xyz;
-  std::vector<int> ids;
-  for (int v = DelaunayTetrahedralisation::kBoundingVertices; v < dt.vertexCount (); ++v)
-  {
-    const Eigen::Vector3f p = dt.position (v).cast<float> ();
-    xyz.insert (xyz.end (), {p.x (), p.y (), p.z ()});
-    ids.push_back (v);
-  }
-  std::vector<float> query;
-  query.reserve (3 * points.size ());
-  for (const auto &p : points)
-    query.insert (query.end (), {p.x (), p.y (), p.z ()});
-  constexpr int k = 4;
-  std::vector<int> nearest;
-  std::vector<float> d2;
-  nearestTargets (xyz, query, k, o.threads, nearest, d2);
+  constexpr int k = kNearestVertices;
+  const std::vector<int> &nearest = point_vertex, &ids = vertex_ids;
   const auto &given = cover.normals ();
   point_normal.resize (points.size ());
 #pragma omp parallel for schedule(static) num_threads(threadCount (o.threads))
@@ -447,9 +539,11 @@ void RestrictedDelaunay::label ()
     }
     // The side of the surface the circumcentre is on, from the shrunk points nearest to it: Hoppe's signed
     // distance over their oriented tangent planes, more exact than the vertices' own planes extrapolated
-    // (on a torus with 1 % noise and 20 % outliers those made four handles). Beyond a few spheres' reach of
-    // every point (deep inside or outside, where a nearest-point search would visit most of the points) the
-    // vertices' planes, which are those of the nearest vertices, decide.
+    // (on a torus with 1 % noise and 20 % outliers those made four handles; on the dragon scans, with the
+    // vertices' planes where they agree, 4.9 % of the points ended farther than 0.5 % of the diagonal from the
+    // mesh against 1.1 %). Beyond a few spheres' reach of every point (deep inside or outside, where a
+    // nearest-point search would visit most of the points) the vertices' planes, which are those of the
+    // nearest vertices, decide.
     const float reach = 2.0f * std::max ({radius[q[0]], radius[q[1]], radius[q[2]], radius[q[3]]});
     if (c.allFinite () && bounding == 0)
     {
@@ -1089,8 +1183,12 @@ std::size_t RestrictedDelaunay::refine ()
   std::vector<std::pair<std::size_t, char>> candidates;  // (point, 1 when for a face)
   std::vector<int> fills;  // large faces of holes the surface closes over
   std::vector<float> fill_scales;
+  // Within two spacings the points may be the shrink's rounding of a sharp edge that the vertices keep sharp
+  // (measured: at tolerance 0.0005 the box's edges gave 400 missed points, and vertices made for them pulled
+  // the edges round, normal error 5 -> 12 degrees).
+  const float missed = std::max (far, 2.0f * cover.spacing ());
   for (std::size_t i = 0; i < points.size (); ++i)
-    if (point_distance[i] > far)
+    if (point_distance[i] > missed)
       candidates.push_back ({i, 0});
   std::vector<int> near;
   // The local edge length at each vertex: the mean of its edges on sampled faces (a fill's own vertices carry
@@ -1198,6 +1296,7 @@ std::size_t RestrictedDelaunay::refine ()
     s.radius = fill_scales[i];  // for the spacing test below: a fill vertex stands for no sphere
     s.centre = kFillVertex;
     s.error = 0.0f;
+    s.flatness = 1.0f;
     faces.push_back (s);
   }
   // A sphere for a face adds a vertex only away from those there are (at a hole's rim the nearest points
@@ -1222,41 +1321,13 @@ std::size_t RestrictedDelaunay::refine ()
   }
   if (added.empty ())
     return 0;
-  std::vector<float> query;
-  for (const auto &s : added)
-    query.insert (query.end (), {s.vertex.x (), s.vertex.y (), s.vertex.z ()});
-  constexpr int k = 8;
-  std::vector<int> nearest;
-  std::vector<float> d2;
-  nearestTargets (xyz, query, k, o.threads, nearest, d2);
+  // Their normals are oriented with the others' in the next round; a fill's vertex faces out with its face.
   std::size_t count = 0;
   for (std::size_t a = 0; a < added.size (); ++a)
   {
-    // Orientation from the neighbour whose relative orientation is surest, as in orientNormals.
-    Eigen::Vector3f n = added[a].normal;
-    float best = -1.0f, facing = 0.0f;
-    int from = -1;
-    for (int j = 0; j < k; ++j)
-    {
-      const int u = nearest[a * k + j];
-      if (u < 0)
-        continue;
-      const int v = ids[u];
-      const Eigen::Vector3f d = dt.position (v).cast<float> () - added[a].vertex;
-      const Eigen::Vector3f unit = d.norm () > 0.0f ? Eigen::Vector3f (d.normalized ()) : Eigen::Vector3f::Zero ();
-      const float same = sameFacing (normal[v], n, unit);
-      if (std::abs (same) > best)
-      {
-        best = std::abs (same);
-        facing = same;
-        from = v;
-      }
-    }
-    const bool fill = added[a].centre == kFillVertex;  // faces outward already, with its face
-    if (!fill && from >= 0 && facing < 0.0f)
-      n = -n;
+    const bool fill = added[a].centre == kFillVertex;
     const int before = dt.vertexCount ();
-    const int v = addVertex (added[a].vertex, n, added[a].radius);
+    const int v = addVertex (added[a]);
     if (v >= before)
     {
       ++count;
@@ -1274,10 +1345,11 @@ std::size_t RestrictedDelaunay::refine ()
 void RestrictedDelaunay::classifyUnsampled ()
 {
   // A face is sampled when points lie near most of it: near its centroid or its edges' midpoints, two of the
-  // four at least (a fan across a hole has points along one edge only).
+  // four at least (a fan across a hole has points along one edge only), near being as near as a vertex may lie
+  // to its points (a sharp edge's faces lie off the shrink's rounding of it).
   const std::size_t count = tris.size ();
   std::vector<char> supported (count, 0);
-  const float support = std::max (far, 2.0f * cover.spacing ());
+  const float support = std::max (far, cover.reach ());
 #pragma omp parallel for schedule(static) num_threads(threadCount (o.threads))
   for (std::size_t t = 0; t < count; ++t)
   {
@@ -1524,9 +1596,15 @@ void RestrictedDelaunay::sharpen ()
     const float reach = cover.reach ();
     for (std::size_t v = 0; v < moved.size (); ++v)
     {
-      if (moved[v] == vertex_out[v])
+      if (moved[v] == vertex_out[v] || std::getenv ("BM_NORESTORE"))
         continue;
       cover.nearest (moved[v], 1, near);
+      if (std::getenv ("BM_MOVES"))
+      {
+        std::vector<int> before;
+        cover.nearest (vertex_out[v], 1, before);
+        std::fprintf (stderr, "move v%zu by %.4f: nearest point %.4f -> %.4f (reach %.4f, radius %.4f)\n", v, (moved[v] - vertex_out[v]).norm (), (points[before[0]] - vertex_out[v]).norm (), (points[near[0]] - moved[v]).norm (), reach, radius[v]);
+      }
       if (near.empty () || (points[near[0]] - moved[v]).norm () > reach)
         moved[v] = vertex_out[v];
     }
@@ -1625,6 +1703,8 @@ void RestrictedDelaunay::run ()
   for (int round = 0;; ++round)
   {
     tick ("start");
+    nearestVertices ();
+    orientNormals ();
     orientPoints ();
     tick ("orientPoints");
     label ();
@@ -1638,6 +1718,16 @@ void RestrictedDelaunay::run ()
     tick ("measure");
     classifyUnsampled ();
     tick ("classify");
+    if (std::getenv ("BM_STATE"))
+    {
+      FILE *f = std::fopen (std::getenv ("BM_STATE"), "w");
+      for (std::size_t t = 0; t < tris.size (); ++t)
+      {
+        const Eigen::Vector3d c = (dt.position (tris[t][0]) + dt.position (tris[t][1]) + dt.position (tris[t][2])) / 3.0;
+        std::fprintf (f, "%g %g %g %d\n", c.x (), c.y (), c.z (), int (tri_state[t]));
+      }
+      std::fclose (f);
+    }
     if (std::getenv ("BM_DEBUG"))
     {
       std::vector<Eigen::Vector3f> vv (dt.vertexCount ());
@@ -1648,10 +1738,32 @@ void RestrictedDelaunay::run ()
       for (const float d : point_distance)
         far_points += d > far;
       for (int v = 4; v < dt.vertexCount (); ++v)
-        flipped += normal[v].dot (dt.position (v).cast<float> ()) < 0.0f;
+        if (normal[v].dot (dt.position (v).cast<float> ()) < 0.0f)
+        {
+          ++flipped;
+          if (std::getenv ("BM_FLIPPED"))
+            std::fprintf (stderr, "   flipped v%d p (%.3f %.3f %.3f) n (%.2f %.2f %.2f) r %.4f\n", v, dt.position (v).x (), dt.position (v).y (), dt.position (v).z (), normal[v].x (), normal[v].y (), normal[v].z (), radius[v]);
+        }
       for (int t = 0; t < dt.tetCapacity (); ++t)
         inside_bounding += dt.alive (t) && inside[t] && boundingCount (t) > 0;
-      std::fprintf (stderr, "  flipped normals %zu, inside tets with a bounding vertex %zu\n", flipped, inside_bounding);
+      std::size_t against = 0;
+      FILE *dump = std::getenv ("BM_DUMP") ? std::fopen (std::getenv ("BM_DUMP"), "w") : nullptr;
+      for (const auto &t : tris)
+      {
+        const Eigen::Vector3d an = areaNormal (dt.position (t[0]), dt.position (t[1]), dt.position (t[2]));
+        int bad = 0;
+        for (const int v : t)
+          bad += an.dot (normal[v].cast<double> ()) < 0.0;
+        against += bad;
+        if (dump)
+        {
+          const Eigen::Vector3d c = (dt.position (t[0]) + dt.position (t[1]) + dt.position (t[2])) / 3.0;
+          std::fprintf (dump, "%g %g %g %d\n", c.x (), c.y (), c.z (), bad);
+        }
+      }
+      if (dump)
+        std::fclose (dump);
+      std::fprintf (stderr, "  flipped normals %zu, inside tets with a bounding vertex %zu, vertex normals against their faces %zu of %zu\n", flipped, inside_bounding, against, 3 * tris.size ());
       for (int t = 0; t < dt.tetCapacity (); ++t)
         if (dt.alive (t) && inside[t] && (boundingCount (t) > 0 || (std::getenv ("BM_HOLE") && [&] {
               Eigen::Vector3d ce = Eigen::Vector3d::Zero ();

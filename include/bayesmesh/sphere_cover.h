@@ -26,6 +26,7 @@ struct CoverSphere
   Eigen::Vector3f vertex;  // the auxiliary vertex: the minimiser of the sphere's quadric (7), within the sphere
   Eigen::Vector3f normal;  // the quadric's strongest direction (unoriented)
   float error;             // the quadric's RMS residual at the vertex
+  float flatness = 1.0f;   // 1 - (second eigenvalue / largest) of the quadric: 1 on a plane, 0 on a crease
 };
 
 /** Spheres over \a points (with unit \a normals and \a weights, e.g. BayesianShrink's output) as large as the
@@ -67,9 +68,10 @@ public:
   float diagonal () const { return diagonal_; }
   /** The median distance from a point to its nearest neighbour. */
   float spacing () const { return spacing_; }
-  /** How far a vertex may lie from the nearest point: a few spacings (a crease or corner the shrink rounded)
-    * plus the tolerance. */
-  float reach () const { return 3.0f * spacing_ + eps_; }
+  /** How far a vertex may lie from the nearest point: six spacings, about the radius over which the shrink
+    * rounds a sharp edge or corner (measured on the box at 0.5 % noise: sharp corners 0.013 from the nearest
+    * shrunk point, 4.6 spacings), plus the tolerance. */
+  float reach () const { return 6.0f * spacing_ + eps_; }
 
 private:
   struct Fit;
