@@ -56,6 +56,7 @@ set_target_properties(bayesmesh PROPERTIES POSITION_INDEPENDENT_CODE ON)
 add_library(bayesmesh_support STATIC
   test/support/synthetic_shapes.cpp
   test/support/mesh_evaluation.cpp
+  test/support/matrix_shapes.cpp
   test/support/pcl_peers.cpp)
 target_include_directories(bayesmesh_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/test/support)
 target_link_libraries(bayesmesh_support PUBLIC bayesmesh pcl_common pcl_kdtree pcl_search pcl_filters pcl_surface)

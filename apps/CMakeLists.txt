@@ -15,6 +15,7 @@ bayesmesh_add_app(bayesmesh_mesh mesh.cpp)
 bayesmesh_add_app(bayesmesh_reconstruct reconstruct.cpp)
 bayesmesh_add_app(bayesmesh_benchmark benchmark.cpp bayesmesh_support)
 bayesmesh_add_app(bayesmesh_compare compare.cpp bayesmesh_support)
+bayesmesh_add_app(bayesmesh_matrix matrix.cpp bayesmesh_support)
 
 # A software renderer (render_image.h says why not VTK's): only the PNG writer comes from VTK.
 if(NOT TARGET VTK::IOImage)

@@ -39,10 +39,12 @@ constexpr std::size_t kFillVertex = std::numeric_limits<std::size_t>::max ();
 constexpr double kOversizedFill = 0.8;
 // A face whose circumradius exceeds this many times its vertices' largest sphere is wider than they reach.
 constexpr double kOversizedFace = 1.0;
+// Nearby vertices whose normals are further apart than this (|cos|) may lie on two sides of a sharp edge.
+constexpr float kCreasePair = 0.9f;
 // A vertex this flat (CoverSphere::flatness) may seed the orientation of its group.
 constexpr float kFlatSeed = 0.5f;
 // The nearest vertices looked up for each point.
-constexpr int kNearestVertices = 4;
+constexpr int kNearestVertices = 8;
 // A point whose second nearest vertex is at most this many point spacings farther than its nearest lies where
 // their cells meet.
 constexpr float kCellsMeet = 2.0f;
@@ -66,6 +68,14 @@ std::uint64_t edgeKey (int a, int b)
 Eigen::Vector3d areaNormal (const Eigen::Vector3d &a, const Eigen::Vector3d &b, const Eigen::Vector3d &c)
 {
   return (b - a).cross (c - a);  // twice the area, along the normal
+}
+
+// How far a vertex's normal is trusted for orientation, from its quadric's flatness: fully on a plane, not at
+// all where the second direction holds half the weight (an exact cylinder's rim vertices, flatness 0.8, each
+// with a side's normal, left its caps' orientation to chance).
+float trusted (float flatness)
+{
+  return flatness * flatness;
 }
 
 // Evidence that unoriented normals na at a and nb at b (unit direction u from a to b) face the same way: their
@@ -281,7 +291,6 @@ void RestrictedDelaunay::orientNormals ()
   // edge, do. So also Delaunay edges between intersecting spheres whose midpoint lies on the surface (near a
   // point: an edge across a gap has its midpoint in the gap).
   {
-    const std::size_t cell_pairs = keys.size ();
     std::vector<std::uint64_t> spanning;
     for (int t = 0; t < dt.tetCapacity (); ++t)
       if (dt.alive (t))
@@ -292,6 +301,31 @@ void RestrictedDelaunay::orientNormals ()
             if (real (a) && real (b) && (dt.position (a) - dt.position (b)).norm () <= radius[a] + radius[b])
               spanning.push_back (edgeKey (a, b));
           }
+    // And each vertex's nearest vertices whose normals differ (the other face's across a sharp edge, over the
+    // row of the edge's own vertices, where the Delaunay edges stop; not the facing side of a gap, whose normal
+    // is parallel: measured on the dragon, those raised the points left far from the mesh from 0.8 to 1.6 %).
+    {
+      std::vector<float> xyz;
+      for (const int v : vertex_ids)
+      {
+        const Eigen::Vector3f p = dt.position (v).cast<float> ();
+        xyz.insert (xyz.end (), {p.x (), p.y (), p.z ()});
+      }
+      constexpr int k = 8;
+      std::vector<int> nearest;
+      std::vector<float> d2;
+      nearestTargets (xyz, xyz, k, o.threads, nearest, d2);
+      for (std::size_t i = 0; i < vertex_ids.size (); ++i)
+        for (int j = 0; j < k; ++j)
+        {
+          const int row = nearest[i * k + j];
+          if (row < 0 || static_cast<std::size_t> (row) == i)
+            continue;
+          const int a = vertex_ids[i], b = vertex_ids[row];
+          if (std::sqrt (d2[i * k + j]) <= radius[a] + radius[b] && std::abs (normal[a].dot (normal[b])) < kCreasePair)
+            spanning.push_back (edgeKey (a, b));
+        }
+    }
     std::sort (spanning.begin (), spanning.end ());
     spanning.erase (std::unique (spanning.begin (), spanning.end ()), spanning.end ());
     std::vector<char> on_surface (spanning.size (), 0);
@@ -307,7 +341,6 @@ void RestrictedDelaunay::orientNormals ()
     for (std::size_t e = 0; e < spanning.size (); ++e)
       if (on_surface[e])
         keys.push_back (spanning[e]);
-    (void) cell_pairs;
   }
   std::sort (keys.begin (), keys.end ());
   keys.erase (std::unique (keys.begin (), keys.end ()), keys.end ());
@@ -323,7 +356,7 @@ void RestrictedDelaunay::orientNormals ()
     // pairs are trusted as far as it is flat, so that the tree crosses a sharp edge between face vertices and
     // reaches the edge's own last (an exact cylinder's rim vertices, each with a side's or a cap's normal, turned
     // the whole side over).
-    const float trust = std::min (flatness[a], flatness[b]);
+    const float trust = std::min (trusted (flatness[a]), trusted (flatness[b]));
     const float weight = 2.0f - trust * std::abs (sameFacing (normal[a], normal[b], d / length));
     adjacent[a].push_back ({weight, b});
     adjacent[b].push_back ({weight, a});
@@ -421,6 +454,13 @@ void RestrictedDelaunay::orientNormals ()
         continue;
       done[v] = 1;
       const Eigen::Vector3f d = (dt.position (v) - dt.position (from)).cast<float> ();
+      if (std::getenv ("BM_TREE"))
+      {
+        const Eigen::Vector3d pv = dt.position (v), pf = dt.position (from);
+        const bool vcap = std::abs (pv.z ()) > 0.499, fcap = std::abs (pf.z ()) > 0.499;
+        if (vcap != fcap)
+          std::fprintf (stderr, "tree %d(%.3f %.3f %.3f fl %.2f n %.2f %.2f %.2f) -> %d(%.3f %.3f %.3f fl %.2f n %.2f %.2f %.2f) w %.3f same %.3f\n", from, pf.x (), pf.y (), pf.z (), flatness[from], normal[from].x (), normal[from].y (), normal[from].z (), v, pv.x (), pv.y (), pv.z (), flatness[v], normal[v].x (), normal[v].y (), normal[v].z (), w, sameFacing (normal[from], normal[v], d.normalized ()));
+      }
       if (sameFacing (normal[from], normal[v], d.normalized ()) < 0.0f)
         normal[v] = -normal[v];
       for (const auto &[wx, x] : adjacent[v])
@@ -460,7 +500,7 @@ double RestrictedDelaunay::signedDistance (const Eigen::Vector3d &x, std::vector
   // Far outside the points a kd-tree query visits most of the tree; the side is the same at the margin of
   // their box.
   const Eigen::Vector3d q = x.cwiseMax (box_lo).cwiseMin (box_hi);
-  cover.nearest (q.cast<float> (), kVoters, near, kVoterSlack);
+  cover.nearest (q.cast<float> (), kVoters, near, kVoterSlack);  // nearest first
   double sum = 0.0;
   for (const int j : near)
     sum += point_normal[j].cast<double> ().dot (q - points[j].cast<double> ());
@@ -487,9 +527,12 @@ void RestrictedDelaunay::orientPoints ()
       const Eigen::Vector3f d = points[i] - dt.position (v).cast<float> ();
       const float length = d.norm ();
       const float same = sameFacing (normal[v], given[i], length > 0.0f ? Eigen::Vector3f (d / length) : Eigen::Vector3f::Zero ());
-      if (std::abs (same) > best)
+      // A crease vertex's normal is one face's: beside a corner the nearest vertices may all be such, each
+      // orthogonal to the point's face, so each counts as far as it is flat.
+      const float sure = (trusted (flatness[v]) + 0.05f) * std::abs (same);
+      if (sure > best)
       {
-        best = std::abs (same);
+        best = sure;
         facing = same;
       }
     }
@@ -556,8 +599,18 @@ void RestrictedDelaunay::label ()
         f = sum / static_cast<double> (near.size ()) * count;
       }
     }
+    double size = count * std::max (circumradius, 1e-300);
+    if (bounding > 0 && c.allFinite ())
+    {
+      // Far out, where the circumcentre of a tetrahedron on the hull lies: the points nearest to where it
+      // leaves the points' box decide, sure in proportion to the distance (a corner vertex's own plane, as at an
+      // octahedron's tips, let the inside reach the bounding vertices).
+      const Eigen::Vector3d q = c.cwiseMax (box_lo).cwiseMin (box_hi);
+      f = signedDistance (c, near);
+      size = near.empty () ? size : std::max ((q - points[near[0]].cast<double> ()).norm (), 1e-300);
+    }
     inside[t] = f < 0.0;
-    vote[t] = static_cast<float> (f / (count * std::max (circumradius, 1e-300)));
+    vote[t] = static_cast<float> (f / size);
     cost[t] = bounding ? 10.0f : static_cast<float> (std::abs (g) / (count * std::max (longest, 1e-300)));
   }
   // Where the circumcentre lies almost in every vertex's tangent plane the vote says nothing (measured: a
@@ -1092,40 +1145,19 @@ void RestrictedDelaunay::measure ()
   for (std::size_t t = 0; t < tris.size (); ++t)
     for (const int v : tris[t])
       faces_of[v].push_back (static_cast<int> (t));
-  std::vector<int> used;
-  std::vector<float> xyz;
-  for (int v = 0; v < n; ++v)
-    if (!faces_of[v].empty ())
-    {
-      used.push_back (v);
-      const Eigen::Vector3f p = dt.position (v).cast<float> ();
-      xyz.insert (xyz.end (), {p.x (), p.y (), p.z ()});
-    }
   const std::size_t count = points.size ();
   point_distance.assign (count, std::numeric_limits<float>::infinity ());
   point_triangle.assign (count, -1);
-  if (used.empty ())
-    return;
-  std::vector<float> query;
-  query.reserve (3 * count);
-  for (const auto &p : points)
-    query.insert (query.end (), {p.x (), p.y (), p.z ()});
-  constexpr int k = 4;
-  std::vector<int> nearest;
-  std::vector<float> d2;
-  nearestTargets (xyz, query, k, o.threads, nearest, d2);
-#pragma omp parallel for schedule(static) num_threads(threadCount (o.threads))
-  for (std::size_t i = 0; i < count; ++i)
-  {
+  // The triangles of given vertices, nearest first.
+  auto nearestTriangle = [&] (std::size_t i, const int *vertices, int k) {
     const Eigen::Vector3d p = points[i].cast<double> ();
     double best = std::numeric_limits<double>::infinity ();
     int best_t = -1;
     for (int j = 0; j < k; ++j)
     {
-      const int u = nearest[i * k + j];
-      if (u < 0)
+      if (vertices[j] < 0)
         continue;
-      for (const int t : faces_of[used[u]])
+      for (const int t : faces_of[vertices[j]])
       {
         const double d = squaredDistanceToTriangle (p, dt.position (tris[t][0]), dt.position (tris[t][1]),
                                                     dt.position (tris[t][2]));
@@ -1138,6 +1170,50 @@ void RestrictedDelaunay::measure ()
     }
     point_distance[i] = static_cast<float> (std::sqrt (best));
     point_triangle[i] = best_t;
+  };
+  // First the point's nearest vertices of this round's search (nearestVertices), then, for the few whose
+  // nearest vertices all left the surface, the nearest ones that are on it.
+#pragma omp parallel for schedule(static) num_threads(threadCount (o.threads))
+  for (std::size_t i = 0; i < count; ++i)
+  {
+    int vertices[kNearestVertices];
+    for (int j = 0; j < kNearestVertices; ++j)
+    {
+      const int row = point_vertex[i * kNearestVertices + j];
+      vertices[j] = row < 0 ? -1 : vertex_ids[row];
+    }
+    nearestTriangle (i, vertices, kNearestVertices);
+  }
+  std::vector<std::size_t> lost;
+  for (std::size_t i = 0; i < count; ++i)
+    if (point_triangle[i] < 0)
+      lost.push_back (i);
+  if (lost.empty () || tris.empty ())
+    return;
+  std::vector<int> used;
+  std::vector<float> xyz, query;
+  for (int v = 0; v < n; ++v)
+    if (!faces_of[v].empty ())
+    {
+      used.push_back (v);
+      const Eigen::Vector3f p = dt.position (v).cast<float> ();
+      xyz.insert (xyz.end (), {p.x (), p.y (), p.z ()});
+    }
+  for (const std::size_t i : lost)
+    query.insert (query.end (), {points[i].x (), points[i].y (), points[i].z ()});
+  std::vector<int> nearest;
+  std::vector<float> d2;
+  nearestTargets (xyz, query, kNearestVertices, o.threads, nearest, d2);
+#pragma omp parallel for schedule(static) num_threads(threadCount (o.threads))
+  for (std::size_t l = 0; l < lost.size (); ++l)
+  {
+    int vertices[kNearestVertices];
+    for (int j = 0; j < kNearestVertices; ++j)
+    {
+      const int row = nearest[l * kNearestVertices + j];
+      vertices[j] = row < 0 ? -1 : used[row];
+    }
+    nearestTriangle (lost[l], vertices, kNearestVertices);
   }
 }
 
