@@ -436,7 +436,7 @@ NeighbourTable nearestNeighbourTable (const float *xyz, std::size_t m, int k, in
   return table;
 }
 
-struct RadiusIndex::Tree
+struct PointIndex::Tree
 {
   flann::Matrix<float> data;
   flann::KDTreeSingleIndex<flann::L2_Simple<float>> index;
@@ -449,12 +449,14 @@ struct RadiusIndex::Tree
   }
 };
 
-RadiusIndex::RadiusIndex (const std::vector<float> &xyz) : tree_ (std::make_unique<Tree> (xyz)) {}
+PointIndex::PointIndex (const std::vector<float> &xyz) : tree_ (std::make_unique<Tree> (xyz)) {}
 
-RadiusIndex::~RadiusIndex () = default;
+PointIndex::~PointIndex () = default;
 
-void RadiusIndex::within (const Eigen::Vector3f &query, float radius, std::vector<int> &indices,
-                          std::vector<float> &sq_distances) const
+std::size_t PointIndex::size () const { return tree_->data.rows; }
+
+void PointIndex::within (const Eigen::Vector3f &query, float radius, std::vector<int> &indices,
+                         std::vector<float> &sq_distances) const
 {
   indices.clear ();
   sq_distances.clear ();
@@ -468,6 +470,37 @@ void RadiusIndex::within (const Eigen::Vector3f &query, float radius, std::vecto
   tree_->index.radiusSearch (flann::Matrix<float> (q, 1, 3), idx, dist, radius * radius, params);
   indices.swap (idx[0]);
   sq_distances.swap (dist[0]);
+}
+
+void PointIndex::nearest (const Eigen::Vector3f &query, int k, std::vector<int> &indices, float slack) const
+{
+  indices.clear ();
+  k = static_cast<int> (std::min<std::size_t> (static_cast<std::size_t> (std::max (k, 0)), tree_->data.rows));
+  if (k == 0)
+    return;
+  float q[3] = {query.x (), query.y (), query.z ()};
+  indices.resize (static_cast<std::size_t> (k));
+  std::vector<float> d2 (static_cast<std::size_t> (k));
+  flann::Matrix<int> found (indices.data (), 1, static_cast<std::size_t> (k));
+  flann::Matrix<float> distances (d2.data (), 1, static_cast<std::size_t> (k));
+  flann::SearchParams params (flann::FLANN_CHECKS_UNLIMITED, slack);
+  tree_->index.knnSearch (flann::Matrix<float> (q, 1, 3), found, distances, static_cast<std::size_t> (k), params);
+}
+
+void PointIndex::nearestWithin (const Eigen::Vector3f &query, int k, float radius, std::vector<int> &indices,
+                                float slack) const
+{
+  indices.clear ();
+  if (tree_->data.rows == 0 || k <= 0)
+    return;
+  float q[3] = {query.x (), query.y (), query.z ()};
+  std::vector<std::vector<int>> idx (1);
+  std::vector<std::vector<float>> dist (1);
+  flann::SearchParams params (flann::FLANN_CHECKS_UNLIMITED, slack);
+  params.max_neighbors = k;
+  params.sorted = true;
+  tree_->index.radiusSearch (flann::Matrix<float> (q, 1, 3), idx, dist, radius * radius, params);
+  indices.swap (idx[0]);
 }
 
 void nearestTargets (const std::vector<float> &targets, const std::vector<float> &queries, int k, int threads,

@@ -1,9 +1,6 @@
 #include <bayesmesh/neighbours.h>
 #include <bayesmesh/sphere_cover.h>
 
-#include <flann/algorithms/dist.h>
-#include <flann/algorithms/kdtree_single_index.h>
-
 #include <Eigen/Eigenvalues>
 
 #include <algorithm>
@@ -20,28 +17,6 @@ struct SphereCover::Fit
   float flatness = 1.0f;
   bool valid = false;
   bool inside = false;  // the quadric's full minimiser lies within the sphere, near its points
-};
-
-struct SphereCover::Index
-{
-  flann::Matrix<float> data;
-  flann::KDTreeSingleIndex<flann::L2_Simple<float>> tree;
-  explicit Index (std::vector<float> &xyz)
-    : data (xyz.data (), xyz.size () / 3, 3), tree (data, flann::KDTreeSingleIndexParams (15, false))
-  {
-    tree.buildIndex ();
-  }
-  void within (const Eigen::Vector3f &c, float r, std::vector<int> &inside, std::vector<float> &d2) const
-  {
-    float q[3] = {c.x (), c.y (), c.z ()};
-    std::vector<std::vector<int>> idx (1);
-    std::vector<std::vector<float>> dist (1);
-    flann::SearchParams params (flann::FLANN_CHECKS_UNLIMITED);
-    params.sorted = false;
-    tree.radiusSearch (flann::Matrix<float> (q, 1, 3), idx, dist, r * r, params);
-    inside.swap (idx[0]);
-    d2.swap (dist[0]);
-  }
 };
 
 // The quadric (7) of the points within r of the centre c: A = sum w^2 n n^T, b = sum w^2 n (n . d), d = p - c.
@@ -127,7 +102,7 @@ SphereCover::SphereCover (const std::vector<Eigen::Vector3f> &points, const std:
     hi = hi.cwiseMax (p);
   }
   diagonal_ = (hi - lo).norm ();
-  index_ = std::make_unique<Index> (xyz_);
+  index_ = std::make_unique<PointIndex> (xyz_);
 
   // A fixed order that follows the surface: the Morton order of the merged points.
   {
@@ -231,36 +206,6 @@ void SphereCover::within (const Eigen::Vector3f &centre, float radius, std::vect
   std::vector<float> d2;
   if (index_)
     index_->within (centre, radius, indices, d2);
-}
-
-void SphereCover::nearest (const Eigen::Vector3f &query, int k, std::vector<int> &indices, float slack) const
-{
-  indices.clear ();
-  if (!index_)
-    return;
-  k = static_cast<int> (std::min<std::size_t> (static_cast<std::size_t> (std::max (k, 0)), points_.size ()));
-  float q[3] = {query.x (), query.y (), query.z ()};
-  indices.resize (static_cast<std::size_t> (k));
-  std::vector<float> d2 (static_cast<std::size_t> (k));
-  flann::Matrix<int> found (indices.data (), 1, static_cast<std::size_t> (k));
-  flann::Matrix<float> distances (d2.data (), 1, static_cast<std::size_t> (k));
-  flann::SearchParams params (flann::FLANN_CHECKS_UNLIMITED, slack);
-  index_->tree.knnSearch (flann::Matrix<float> (q, 1, 3), found, distances, static_cast<std::size_t> (k), params);
-}
-
-void SphereCover::nearestWithin (const Eigen::Vector3f &query, int k, float radius, std::vector<int> &indices) const
-{
-  indices.clear ();
-  if (!index_ || k <= 0)
-    return;
-  float q[3] = {query.x (), query.y (), query.z ()};
-  std::vector<std::vector<int>> idx (1);
-  std::vector<std::vector<float>> dist (1);
-  flann::SearchParams params (flann::FLANN_CHECKS_UNLIMITED);
-  params.max_neighbors = k;
-  params.sorted = true;
-  index_->tree.radiusSearch (flann::Matrix<float> (q, 1, 3), idx, dist, radius * radius, params);
-  indices.swap (idx[0]);
 }
 
 std::vector<CoverSphere> SphereCover::cover () const

@@ -8,10 +8,7 @@
 
 #include <algorithm>
 #include <cmath>
-#include <chrono>
 #include <cstdint>
-#include <cstdio>
-#include <cstdlib>
 #include <limits>
 #include <numeric>
 #include <queue>
@@ -43,6 +40,8 @@ constexpr double kOversizedFace = 1.0;
 constexpr float kCreasePair = 0.9f;
 // A vertex this flat (CoverSphere::flatness) may seed the orientation of its group.
 constexpr float kFlatSeed = 0.5f;
+// The sample of the points the surface tests run on.
+constexpr std::size_t kSampleMin = 100000, kSamplePerVertex = 32;
 // The nearest vertices looked up for each point.
 constexpr int kNearestVertices = 8;
 // A point whose second nearest vertex is at most this many point spacings farther than its nearest lies where
@@ -161,7 +160,14 @@ private:
   void output ();
 
   const SphereCover &cover;
-  const std::vector<Eigen::Vector3f> &points;
+  // The surface tests (orientation, votes, distances, support) run on an even sample of the shrunk points,
+  // every stride-th in the cover's Morton order: enough for the vertices (kSamplePerVertex each, at least
+  // kSampleMin) and a fraction of the time on millions of points. "Points" below are these.
+  std::vector<std::size_t> sample;       // index of each sample point among the cover's points
+  std::vector<Eigen::Vector3f> points, given_normal;
+  std::vector<float> sample_xyz;
+  std::unique_ptr<PointIndex> sample_index;
+  float sample_spacing = 0.0f;
   const CoverMeshOptions &o;
   CoverMesh &mesh;
   Eigen::Vector3d box_lo, box_hi;       // the points' bounding box, grown by a tenth of its diagonal
@@ -195,7 +201,29 @@ private:
 
 RestrictedDelaunay::RestrictedDelaunay (const SphereCover &c, const std::vector<CoverSphere> &spheres,
                                         const CoverMeshOptions &options, CoverMesh &result)
-  : cover (c), points (c.points ()), o (options), mesh (result),
+  : cover (c),
+    sample ([&] {
+      const std::size_t n = c.points ().size ();
+      const std::size_t wanted = std::max (kSampleMin, kSamplePerVertex * spheres.size ());
+      const std::size_t stride = std::max<std::size_t> (1, n / std::max<std::size_t> (wanted, 1));
+      std::vector<std::size_t> chosen;
+      for (std::size_t i = 0; i < c.order ().size (); i += stride)
+        chosen.push_back (c.order ()[i]);
+      return chosen;
+    } ()),
+    points ([&] {
+      std::vector<Eigen::Vector3f> out;
+      for (const std::size_t i : sample)
+        out.push_back (c.points ()[i]);
+      return out;
+    } ()),
+    given_normal ([&] {
+      std::vector<Eigen::Vector3f> out;
+      for (const std::size_t i : sample)
+        out.push_back (c.normals ()[i]);
+      return out;
+    } ()),
+    o (options), mesh (result),
     box_lo ([&] {
       Eigen::Vector3d lo = points[0].cast<double> ();
       for (const auto &p : points)
@@ -217,6 +245,11 @@ RestrictedDelaunay::RestrictedDelaunay (const SphereCover &c, const std::vector<
   box_lo -= grow;
   box_hi += grow;
   far = kFarTolerances * cover.tolerance ();
+  for (const auto &p : points)
+    sample_xyz.insert (sample_xyz.end (), {p.x (), p.y (), p.z ()});
+  sample_index = std::make_unique<PointIndex> (sample_xyz);
+  sample_spacing = cover.spacing () * std::sqrt (static_cast<float> (cover.points ().size ()) /
+                                                  static_cast<float> (std::max<std::size_t> (points.size (), 1)));
   normal.assign (DelaunayTetrahedralisation::kBoundingVertices, Eigen::Vector3f::Zero ());
   radius.assign (DelaunayTetrahedralisation::kBoundingVertices, 0.0f);
   fill_scale.assign (DelaunayTetrahedralisation::kBoundingVertices, 0.0f);
@@ -275,7 +308,7 @@ void RestrictedDelaunay::nearestVertices ()
 void RestrictedDelaunay::orientNormals ()
 {
   const int n = dt.vertexCount ();
-  const float meet = kCellsMeet * cover.spacing ();
+  const float meet = kCellsMeet * sample_spacing;
   std::vector<std::uint64_t> keys;
   for (std::size_t i = 0; i < points.size (); ++i)
   {
@@ -335,7 +368,7 @@ void RestrictedDelaunay::orientNormals ()
     {
       thread_local std::vector<int> near;
       const int a = static_cast<int> (spanning[e] >> 32), b = static_cast<int> (spanning[e] & 0xffffffffu);
-      cover.nearestWithin ((0.5 * (dt.position (a) + dt.position (b))).cast<float> (), 1, reach, near);
+      sample_index->nearestWithin ((0.5 * (dt.position (a) + dt.position (b))).cast<float> (), 1, reach, near);
       on_surface[e] = !near.empty ();
     }
     for (std::size_t e = 0; e < spanning.size (); ++e)
@@ -417,8 +450,6 @@ void RestrictedDelaunay::orientNormals ()
     }
     centroid.push_back (sum / static_cast<double> (count));
   }
-  if (std::getenv ("BM_DEBUG"))
-    std::fprintf (stderr, "orientation groups %zu over %d vertices, %zu edges\n", centroid.size (), n - 4, keys.size ());
   std::vector<int> by_x;
   for (int v = DelaunayTetrahedralisation::kBoundingVertices; v < n; ++v)
     by_x.push_back (v);
@@ -440,8 +471,6 @@ void RestrictedDelaunay::orientNormals ()
     const Eigen::Vector3f away = (dt.position (seed) - centroid[group[seed]]).cast<float> ();
     if (normal[seed].dot (away) < 0.0f || (normal[seed].dot (away) == 0.0f && normal[seed].x () < 0.0f))
       normal[seed] = -normal[seed];
-    if (std::getenv ("BM_DEBUG"))
-      std::fprintf (stderr, "seed v%d p (%.3f %.3f %.3f) n (%.2f %.2f %.2f) group size centroid (%.3f %.3f %.3f) adj %zu\n", seed, dt.position (seed).x (), dt.position (seed).y (), dt.position (seed).z (), normal[seed].x (), normal[seed].y (), normal[seed].z (), centroid[group[seed]].x (), centroid[group[seed]].y (), centroid[group[seed]].z (), adjacent[seed].size ());
     std::priority_queue<Entry, std::vector<Entry>, std::greater<Entry>> queue;
     done[seed] = 1;
     for (const auto &[w, x] : adjacent[seed])
@@ -454,13 +483,6 @@ void RestrictedDelaunay::orientNormals ()
         continue;
       done[v] = 1;
       const Eigen::Vector3f d = (dt.position (v) - dt.position (from)).cast<float> ();
-      if (std::getenv ("BM_TREE"))
-      {
-        const Eigen::Vector3d pv = dt.position (v), pf = dt.position (from);
-        const bool vcap = std::abs (pv.z ()) > 0.499, fcap = std::abs (pf.z ()) > 0.499;
-        if (vcap != fcap)
-          std::fprintf (stderr, "tree %d(%.3f %.3f %.3f fl %.2f n %.2f %.2f %.2f) -> %d(%.3f %.3f %.3f fl %.2f n %.2f %.2f %.2f) w %.3f same %.3f\n", from, pf.x (), pf.y (), pf.z (), flatness[from], normal[from].x (), normal[from].y (), normal[from].z (), v, pv.x (), pv.y (), pv.z (), flatness[v], normal[v].x (), normal[v].y (), normal[v].z (), w, sameFacing (normal[from], normal[v], d.normalized ()));
-      }
       if (sameFacing (normal[from], normal[v], d.normalized ()) < 0.0f)
         normal[v] = -normal[v];
       for (const auto &[wx, x] : adjacent[v])
@@ -470,7 +492,7 @@ void RestrictedDelaunay::orientNormals ()
   }
   // The tree decides each vertex by one pair; a vertex whose neighbours, all weighed by their confidence, say
   // otherwise turns (a few rounds, Jacobi): a corner vertex whose every pair is unsure is decided by all of them.
-  for (int round = 0; round < (std::getenv ("BM_NOCONSENSUS") ? 0 : 4); ++round)
+  for (int round = 0; round < 4; ++round)
   {
     std::vector<int> turn;
     for (int v = DelaunayTetrahedralisation::kBoundingVertices; v < n; ++v)
@@ -500,7 +522,7 @@ double RestrictedDelaunay::signedDistance (const Eigen::Vector3d &x, std::vector
   // Far outside the points a kd-tree query visits most of the tree; the side is the same at the margin of
   // their box.
   const Eigen::Vector3d q = x.cwiseMax (box_lo).cwiseMin (box_hi);
-  cover.nearest (q.cast<float> (), kVoters, near, kVoterSlack);  // nearest first
+  sample_index->nearest (q.cast<float> (), kVoters, near, kVoterSlack);  // nearest first
   double sum = 0.0;
   for (const int j : near)
     sum += point_normal[j].cast<double> ().dot (q - points[j].cast<double> ());
@@ -512,7 +534,7 @@ void RestrictedDelaunay::orientPoints ()
 {
   constexpr int k = kNearestVertices;
   const std::vector<int> &nearest = point_vertex, &ids = vertex_ids;
-  const auto &given = cover.normals ();
+  const auto &given = given_normal;
   point_normal.resize (points.size ());
 #pragma omp parallel for schedule(static) num_threads(threadCount (o.threads))
   for (std::size_t i = 0; i < points.size (); ++i)
@@ -590,7 +612,7 @@ void RestrictedDelaunay::label ()
     const float reach = 2.0f * std::max ({radius[q[0]], radius[q[1]], radius[q[2]], radius[q[3]]});
     if (c.allFinite () && bounding == 0)
     {
-      cover.nearestWithin (c.cast<float> (), kVoters, reach, near);
+      sample_index->nearestWithin (c.cast<float> (), kVoters, reach, near, kVoterSlack);
       if (!near.empty ())
       {
         double sum = 0.0;
@@ -1262,7 +1284,7 @@ std::size_t RestrictedDelaunay::refine ()
   // Within two spacings the points may be the shrink's rounding of a sharp edge that the vertices keep sharp
   // (measured: at tolerance 0.0005 the box's edges gave 400 missed points, and vertices made for them pulled
   // the edges round, normal error 5 -> 12 degrees).
-  const float missed = std::max (far, 2.0f * cover.spacing ());
+  const float missed = std::max (far, 2.0f * cover.spacing ());  // the rounding is the shrink's, of all points
   for (std::size_t i = 0; i < points.size (); ++i)
     if (point_distance[i] > missed)
       candidates.push_back ({i, 0});
@@ -1303,17 +1325,10 @@ std::size_t RestrictedDelaunay::refine ()
     }
     else if (tri_state[f] == kSampled && circumradius > kOversizedFace * std::max ({radius[t[0]], radius[t[1]], radius[t[2]]}))
     {
-      cover.nearest (((a + b + c) / 3.0).cast<float> (), 1, near);
+      sample_index->nearest (((a + b + c) / 3.0).cast<float> (), 1, near);
       if (!near.empty ())
         candidates.push_back ({static_cast<std::size_t> (near[0]), 1});
     }
-  }
-  if (std::getenv ("BM_DEBUG"))
-  {
-    std::size_t faces_over = 0;
-    for (const auto &c : candidates)
-      faces_over += c.second;
-    std::fprintf (stderr, "refine: %zu candidates, %zu for faces\n", candidates.size (), faces_over);
   }
   if (candidates.empty () && fills.empty ())
     return 0;
@@ -1327,6 +1342,7 @@ std::size_t RestrictedDelaunay::refine ()
     ids.push_back (v);
   }
   std::vector<char> claimed (points.size (), 0);
+  std::vector<float> near_d2;
   std::vector<CoverSphere> added, faces;
   for (const auto &[i, for_face] : candidates)
   {
@@ -1334,9 +1350,9 @@ std::size_t RestrictedDelaunay::refine ()
       continue;
     claimed[i] = 1;
     CoverSphere s;
-    if (!cover.sphereAt (i, s))
+    if (!cover.sphereAt (sample[i], s))
       continue;
-    cover.within (points[i], 0.7f * s.radius, near);
+    sample_index->within (points[i], 0.7f * s.radius, near, near_d2);
     for (const int j : near)
       claimed[j] = 1;
     if (for_face)
@@ -1436,11 +1452,15 @@ void RestrictedDelaunay::classifyUnsampled ()
     int near_points = 0;
     for (const auto &probe : probes)
     {
-      cover.nearest (probe, 1, near);
+      sample_index->nearest (probe, 1, near);
       near_points += !near.empty () && (points[near[0]] - probe).norm () <= support;
     }
     supported[t] = near_points >= 2;
   }
+  std::vector<char> needed (count, 0);
+  for (std::size_t i = 0; i < points.size (); ++i)
+    if (point_triangle[i] >= 0 && point_distance[i] <= far)
+      needed[point_triangle[i]] = 1;
   tri_state.assign (count, kSampled);
   on_edge.clear ();
   for (std::size_t t = 0; t < count; ++t)
@@ -1517,8 +1537,10 @@ void RestrictedDelaunay::classifyUnsampled ()
     // closed over (a scan's back, a dome's base), not a hole.
     open = open || region_area > kMaxFillShare * sampled_area[part[seed]];
     const bool remove = open || border > static_cast<std::size_t> (o.max_hole_edges);
+    // A removed region keeps the faces that some point has as its nearest (the rim of a scan's border): the
+    // points stay on the mesh.
     for (const int t : region)
-      tri_state[t] = remove ? kRemoved : kFill;
+      tri_state[t] = !remove ? kFill : needed[t] ? kSampled : kRemoved;
     if (remove)
       (open ? mesh.open_borders : mesh.holes_over_limit) += 1;
     else if (region.size () >= 2)
@@ -1669,18 +1691,12 @@ void RestrictedDelaunay::sharpen ()
   // have put it there.
   {
     std::vector<int> near;
-    const float reach = cover.reach ();
+    const float reach = cover.reach () + sample_spacing;  // (the nearest sample point may be a spacing off)
     for (std::size_t v = 0; v < moved.size (); ++v)
     {
-      if (moved[v] == vertex_out[v] || std::getenv ("BM_NORESTORE"))
+      if (moved[v] == vertex_out[v])
         continue;
-      cover.nearest (moved[v], 1, near);
-      if (std::getenv ("BM_MOVES"))
-      {
-        std::vector<int> before;
-        cover.nearest (vertex_out[v], 1, before);
-        std::fprintf (stderr, "move v%zu by %.4f: nearest point %.4f -> %.4f (reach %.4f, radius %.4f)\n", v, (moved[v] - vertex_out[v]).norm (), (points[before[0]] - vertex_out[v]).norm (), (points[near[0]] - moved[v]).norm (), reach, radius[v]);
-      }
+      sample_index->nearest (moved[v], 1, near);
       if (near.empty () || (points[near[0]] - moved[v]).norm () > reach)
         moved[v] = vertex_out[v];
     }
@@ -1769,110 +1785,28 @@ void RestrictedDelaunay::output ()
 
 void RestrictedDelaunay::run ()
 {
-  const bool debug = std::getenv ("BM_DEBUG") != nullptr;
-  auto tick = [&, last = std::chrono::steady_clock::now ()] (const char *what) mutable {
-    const auto now = std::chrono::steady_clock::now ();
-    if (debug)
-      std::fprintf (stderr, "  [%s %.3f s]", what, std::chrono::duration<double> (now - last).count ());
-    last = now;
-  };
   for (int round = 0;; ++round)
   {
-    tick ("start");
     nearestVertices ();
     orientNormals ();
     orientPoints ();
-    tick ("orientPoints");
     label ();
-    tick ("label");
     carve ();
     makeManifold ();
-    tick ("manifold");
     dropSmallComponents ();
     extract ();
     measure ();
-    tick ("measure");
     classifyUnsampled ();
-    tick ("classify");
-    if (std::getenv ("BM_STATE"))
-    {
-      FILE *f = std::fopen (std::getenv ("BM_STATE"), "w");
-      for (std::size_t t = 0; t < tris.size (); ++t)
-      {
-        const Eigen::Vector3d c = (dt.position (tris[t][0]) + dt.position (tris[t][1]) + dt.position (tris[t][2])) / 3.0;
-        std::fprintf (f, "%g %g %g %d\n", c.x (), c.y (), c.z (), int (tri_state[t]));
-      }
-      std::fclose (f);
-    }
-    if (std::getenv ("BM_DEBUG"))
-    {
-      std::vector<Eigen::Vector3f> vv (dt.vertexCount ());
-      for (int v = 0; v < dt.vertexCount (); ++v)
-        vv[v] = dt.position (v).cast<float> ();
-      const MeshReport r = checkMesh (vv, tris);
-      std::size_t far_points = 0, flipped = 0, inside_bounding = 0;
-      for (const float d : point_distance)
-        far_points += d > far;
-      for (int v = 4; v < dt.vertexCount (); ++v)
-        if (normal[v].dot (dt.position (v).cast<float> ()) < 0.0f)
-        {
-          ++flipped;
-          if (std::getenv ("BM_FLIPPED"))
-            std::fprintf (stderr, "   flipped v%d p (%.3f %.3f %.3f) n (%.2f %.2f %.2f) r %.4f\n", v, dt.position (v).x (), dt.position (v).y (), dt.position (v).z (), normal[v].x (), normal[v].y (), normal[v].z (), radius[v]);
-        }
-      for (int t = 0; t < dt.tetCapacity (); ++t)
-        inside_bounding += dt.alive (t) && inside[t] && boundingCount (t) > 0;
-      std::size_t against = 0;
-      FILE *dump = std::getenv ("BM_DUMP") ? std::fopen (std::getenv ("BM_DUMP"), "w") : nullptr;
-      for (const auto &t : tris)
-      {
-        const Eigen::Vector3d an = areaNormal (dt.position (t[0]), dt.position (t[1]), dt.position (t[2]));
-        int bad = 0;
-        for (const int v : t)
-          bad += an.dot (normal[v].cast<double> ()) < 0.0;
-        against += bad;
-        if (dump)
-        {
-          const Eigen::Vector3d c = (dt.position (t[0]) + dt.position (t[1]) + dt.position (t[2])) / 3.0;
-          std::fprintf (dump, "%g %g %g %d\n", c.x (), c.y (), c.z (), bad);
-        }
-      }
-      if (dump)
-        std::fclose (dump);
-      std::fprintf (stderr, "  flipped normals %zu, inside tets with a bounding vertex %zu, vertex normals against their faces %zu of %zu\n", flipped, inside_bounding, against, 3 * tris.size ());
-      for (int t = 0; t < dt.tetCapacity (); ++t)
-        if (dt.alive (t) && inside[t] && (boundingCount (t) > 0 || (std::getenv ("BM_HOLE") && [&] {
-              Eigen::Vector3d ce = Eigen::Vector3d::Zero ();
-              for (const int v : dt.tet (t)) ce += 0.25 * dt.position (v);
-              return std::hypot (ce.x (), ce.y ()) < 0.25; } ())))
-        {
-          std::fprintf (stderr, "   vote %.3f cost %.3f", vote[t], cost[t]);
-          const Eigen::Vector3d c = dt.circumcentre (t);
-          std::fprintf (stderr, "   tet %d c (%.3g %.3g %.3g) fixed %d flips %d:", t, c.x (), c.y (), c.z (), fixed[t], flips[t]);
-          for (const int v : dt.tet (t))
-            if (real (v))
-            {
-              const Eigen::Vector3d p = dt.position (v);
-              std::fprintf (stderr, " [v%d p (%.3f %.3f %.3f) n (%.2f %.2f %.2f) f %.3g]", v, p.x (), p.y (), p.z (), normal[v].x (), normal[v].y (), normal[v].z (), normal[v].cast<double> ().dot (c - p));
-            }
-          std::fprintf (stderr, "\n");
-        }
-      std::fprintf (stderr, "round %d: V %d tris %zu border-edges %zu | nm %zu bnd %zu comp %zu euler %ld | far points %zu repaired %zu unrep %zu\n",
-                    round, dt.vertexCount (), tris.size (), border_edges.size (), r.non_manifold_edges, r.boundary_edges, r.components, r.euler, far_points, mesh.repaired_vertices, mesh.unrepaired_vertices);
-    }
     if (round >= o.refinement_rounds)
       break;
     const std::size_t added = refine ();
-    tick ("refine");
     mesh.vertices_added += added;
     if (added == 0)
       break;
     mesh.repaired_vertices = mesh.unrepaired_vertices = 0;  // counted afresh by the next round
   }
   openUnsampled ();
-  tick ("open");
   sharpen ();
-  tick ("sharpen");
   output ();
 }
 

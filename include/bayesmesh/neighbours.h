@@ -321,18 +321,27 @@ inline NeighbourGraph nearestNeighbourGraph (const std::vector<float> &xyz, int 
 /** The same as a NeighbourTable. */
 NeighbourTable nearestNeighbourTable (const float *xyz, std::size_t m, int k, int threads);
 
-/** A kd-tree over a point array for repeated radius queries (the array must outlive it). */
-class RadiusIndex
+/** A kd-tree over a point array (3 floats a point; the array must outlive it) for repeated queries, each
+  * thread-safe. */
+class PointIndex
 {
 public:
-  explicit RadiusIndex (const std::vector<float> &xyz);
-  ~RadiusIndex ();
-  RadiusIndex (const RadiusIndex &) = delete;
-  RadiusIndex &operator= (const RadiusIndex &) = delete;
+  explicit PointIndex (const std::vector<float> &xyz);
+  ~PointIndex ();
+  PointIndex (const PointIndex &) = delete;
+  PointIndex &operator= (const PointIndex &) = delete;
 
+  std::size_t size () const;
   /** The points within \a radius of \a query (unsorted), with their squared distances. */
   void within (const Eigen::Vector3f &query, float radius, std::vector<int> &indices,
                std::vector<float> &sq_distances) const;
+  /** The \a k points nearest to \a query (fewer if there are fewer), nearest first. With \a slack > 0 each may
+    * be up to 1 + slack times farther than the true one (far from the points an exact search visits most of
+    * the tree). */
+  void nearest (const Eigen::Vector3f &query, int k, std::vector<int> &indices, float slack = 0.0f) const;
+  /** The same among the points within \a radius of \a query: cheap however far the query is from the points. */
+  void nearestWithin (const Eigen::Vector3f &query, int k, float radius, std::vector<int> &indices,
+                      float slack = 0.0f) const;
 
 private:
   struct Tree;

@@ -2,6 +2,8 @@
 // The sphere-cover mesher of paper section 5 (after Ohtake et al.), on plain arrays: the adaptive cover, then
 // the connectivity. Non-template, compiled once.
 
+#include <bayesmesh/neighbours.h>
+
 #include <Eigen/Core>
 
 #include <array>
@@ -52,13 +54,11 @@ public:
 
   /** The points within \a radius of \a centre. */
   void within (const Eigen::Vector3f &centre, float radius, std::vector<int> &indices) const;
-  /** The \a k points nearest to \a query (fewer if there are fewer), nearest first. With \a slack > 0 each may
-    * be up to 1 + slack times farther than the true one (far from the points an exact search visits most of
-    * the tree). Thread-safe. */
-  void nearest (const Eigen::Vector3f &query, int k, std::vector<int> &indices, float slack = 0.0f) const;
-  /** The same among the points within \a radius of \a query: cheap however far the query is from the points. */
-  void nearestWithin (const Eigen::Vector3f &query, int k, float radius, std::vector<int> &indices) const;
+  /** The kd-tree over the points (null for fewer than 3 points). */
+  const PointIndex *index () const { return index_.get (); }
   const std::vector<Eigen::Vector3f> &normals () const { return normals_; }
+  /** The points in the cover's (Morton) order. */
+  const std::vector<std::size_t> &order () const { return order_; }
 
   const std::vector<Eigen::Vector3f> &points () const { return points_; }
   /** The tolerance in use, as a distance: the requested one, or the points' scatter where that is larger. */
@@ -81,8 +81,7 @@ private:
   const std::vector<float> &weights_;
   SphereCoverOptions options_;
   std::vector<float> xyz_;
-  struct Index;
-  std::unique_ptr<Index> index_;
+  std::unique_ptr<PointIndex> index_;
   std::vector<std::size_t> order_;  // Morton order
   float diagonal_ = 0.0f, spacing_ = 0.0f, r_min_ = 0.0f, r_max_ = 0.0f, eps_ = 0.0f, scatter_ = 0.0f;
 };
