@@ -42,6 +42,7 @@ add_library(bayesmesh
   src/curvature_weight_estimation.cpp
   src/bayesian_shrink_core.cpp
   src/bayesian_shrink.cpp
+  src/delaunay.cpp
   src/sphere_cover.cpp
   src/sphere_cover_mesh.cpp
   src/mesh_sharpening.cpp
@@ -77,6 +78,7 @@ set_target_properties(bayesmesh PROPERTIES POSITION_INDEPENDENT_CODE ON)
 add_library(bayesmesh_support STATIC
   test/support/synthetic_shapes.cpp
   test/support/mesh_evaluation.cpp
+  test/support/matrix_shapes.cpp
   test/support/pcl_peers.cpp)
 target_include_directories(bayesmesh_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/test/support)
 target_link_libraries(bayesmesh_support PUBLIC bayesmesh pcl_common pcl_kdtree pcl_search pcl_filters pcl_surface)
