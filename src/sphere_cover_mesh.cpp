@@ -40,6 +40,9 @@ constexpr double kOversizedFace = 1.0;
 constexpr float kCreasePair = 0.9f;
 // A vertex this flat (CoverSphere::flatness) may seed the orientation of its group.
 constexpr float kFlatSeed = 0.5f;
+// Fewer inside tetrahedra than this, together at the bounding vertices, are no open side of the surface
+// (measured: a lone one on fandisk's hull, a wrong vote; groups of two at the rim of a small open dome).
+constexpr std::size_t kMinOpenSide = 2;
 // The sample of the points the surface tests run on.
 constexpr std::size_t kSampleMin = 100000, kSamplePerVertex = 32;
 // The nearest vertices looked up for each point.
@@ -62,6 +65,32 @@ std::uint64_t edgeKey (int a, int b)
   if (a > b)
     std::swap (a, b);
   return (static_cast<std::uint64_t> (a) << 32) | static_cast<std::uint32_t> (b);
+}
+
+// Whether a remeshed patch left the mesh as it was around it: every edge in at most two triangles and the same
+// open edges (a guard on the crease pass's partial undo, which must not open or pinch the surface).
+bool sameBorders (const std::vector<Triangle> &before, const std::vector<Triangle> &after)
+{
+  auto openEdges = [] (const std::vector<Triangle> &tris, bool &pinched) {
+    std::unordered_map<std::uint64_t, int> uses;
+    for (const auto &t : tris)
+      for (int e = 0; e < 3; ++e)
+        ++uses[edgeKey (t[e], t[(e + 1) % 3])];
+    std::vector<std::uint64_t> open;
+    for (const auto &u : uses)
+    {
+      pinched = pinched || u.second > 2;
+      if (u.second == 1)
+        open.push_back (u.first);
+    }
+    std::sort (open.begin (), open.end ());
+    return open;
+  };
+  bool pinched = false;
+  const auto open_before = openEdges (before, pinched);
+  pinched = false;
+  const auto open_after = openEdges (after, pinched);
+  return !pinched && open_before == open_after;
 }
 
 Eigen::Vector3d areaNormal (const Eigen::Vector3d &a, const Eigen::Vector3d &b, const Eigen::Vector3d &c)
@@ -674,12 +703,34 @@ void RestrictedDelaunay::label ()
 }
 
 // Outside tetrahedra that the outside (those at the bounding vertices) cannot reach are pockets within the
-// solid: inside.
+// solid: inside. And the inside reaches the bounding vertices only where the surface is open (behind a single
+// range scan, a whole side of them): a few inside tetrahedra there, joined to no others at the bounding
+// vertices, are a wrong vote on the hull (measured: one on fandisk's, which left a triangle's hole).
 void RestrictedDelaunay::carve ()
 {
   const int m = dt.tetCapacity ();
-  std::vector<char> reached (m, 0);
   std::vector<int> stack;
+  {
+    std::vector<int> group (m, -1);
+    for (int seed = 0; seed < m; ++seed)
+    {
+      if (!dt.alive (seed) || !inside[seed] || boundingCount (seed) == 0 || group[seed] >= 0)
+        continue;
+      std::vector<int> members{seed};
+      group[seed] = seed;
+      for (std::size_t i = 0; i < members.size (); ++i)
+        for (const int u : dt.neighbours (members[i]))
+          if (u >= 0 && inside[u] && boundingCount (u) > 0 && group[u] < 0)
+          {
+            group[u] = seed;
+            members.push_back (u);
+          }
+      if (members.size () < kMinOpenSide)
+        for (const int t : members)
+          inside[t] = 0;
+    }
+  }
+  std::vector<char> reached (m, 0);
   for (int t = 0; t < m; ++t)
     if (dt.alive (t) && !inside[t] && boundingCount (t) > 0)
     {
@@ -1674,8 +1725,8 @@ void RestrictedDelaunay::openUnsampled ()
   tris.swap (kept);
 }
 
-// Sharp edges (mesh_sharpening.h). The vertices move, so triangles could come to cut each other: moves that do
-// are undone, and if flips made cuts the crease pass is dropped altogether.
+// Sharp edges (mesh_sharpening.h). The vertices move and edges flip, so triangles could come to cut each other:
+// moves and flips that do are undone.
 void RestrictedDelaunay::sharpen ()
 {
   vertex_out.resize (dt.vertexCount ());
@@ -1701,21 +1752,66 @@ void RestrictedDelaunay::sharpen ()
         moved[v] = vertex_out[v];
     }
   }
-  for (int round = 0; round < 4; ++round)
+  // Where triangles now cut each other, their vertices go back, and where that is not enough, the flips
+  // around them: each connected group of flipped triangles is a patch with the border it had, so putting all
+  // of its triangles back restores the mesh there exactly. A few rounds; if cuts are left, no crease pass.
+  std::unordered_map<std::uint64_t, std::vector<int>> edge_faces;
+  for (std::size_t t = 0; t < sharpened.size (); ++t)
+    for (int e = 0; e < 3; ++e)
+      edge_faces[edgeKey (sharpened[t][e], sharpened[t][(e + 1) % 3])].push_back (static_cast<int> (t));
+  auto changed = [&] (std::size_t t) { return sharpened[t] != tris[t]; };
+  for (int round = 0; round < 8; ++round)
   {
     const auto pairs = findSelfIntersections (moved, sharpened);
     if (pairs.empty ())
     {
-      vertex_out.swap (moved);
-      tris.swap (sharpened);
+      if (sameBorders (tris, sharpened))
+      {
+        vertex_out.swap (moved);
+        tris.swap (sharpened);
+      }
       return;
     }
+    bool moved_back = false;
     for (const auto &pr : pairs)
       for (const auto t : {pr.first, pr.second})
         for (const int v : sharpened[t])
-          moved[v] = vertex_out[v];
+          if (moved[v] != vertex_out[v])
+          {
+            moved[v] = vertex_out[v];
+            moved_back = true;
+          }
+    if (moved_back && round < 4)
+      continue;
+    for (const auto &pr : pairs)
+      for (const auto seed : {pr.first, pr.second})
+      {
+        if (!changed (seed))
+          continue;
+        std::vector<std::size_t> patch{seed};
+        std::vector<char> in_patch (sharpened.size (), 0);
+        in_patch[seed] = 1;
+        for (std::size_t i = 0; i < patch.size (); ++i)
+          for (int e = 0; e < 3; ++e)
+            for (const int u : edge_faces[edgeKey (sharpened[patch[i]][e], sharpened[patch[i]][(e + 1) % 3])])
+              if (!in_patch[u] && changed (u))
+              {
+                in_patch[u] = 1;
+                patch.push_back (u);
+              }
+        for (const auto t : patch)
+        {
+          sharpened[t] = tris[t];
+          for (const int v : sharpened[t])
+            moved[v] = vertex_out[v];
+        }
+      }
+    edge_faces.clear ();
+    for (std::size_t t = 0; t < sharpened.size (); ++t)
+      for (int e = 0; e < 3; ++e)
+        edge_faces[edgeKey (sharpened[t][e], sharpened[t][(e + 1) % 3])].push_back (static_cast<int> (t));
   }
-  if (findSelfIntersections (moved, sharpened).empty ())
+  if (findSelfIntersections (moved, sharpened).empty () && sameBorders (tris, sharpened))
   {
     vertex_out.swap (moved);
     tris.swap (sharpened);

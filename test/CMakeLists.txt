@@ -16,6 +16,7 @@ bayesmesh_add_test(test_bayesian_shrink)
 bayesmesh_add_test(test_delaunay)
 bayesmesh_add_test(test_sphere_cover)
 bayesmesh_add_test(test_sphere_cover_mesher)
+target_compile_definitions(test_sphere_cover_mesher PRIVATE BAYESMESH_DATA_DIR="${CMAKE_SOURCE_DIR}/test/data")
 bayesmesh_add_test(test_pipeline)
 bayesmesh_add_test(test_mesh_evaluation)
 

@@ -11,8 +11,9 @@ namespace bayesmesh {
   *
   * Spheres grow as large as the prior (7) allows within the tolerance (relative to the bounding-box diagonal),
   * each one gives an auxiliary vertex at the minimiser of its quadric (on a crease the crease, at a corner the
-  * corner), the vertices are connected through the spheres' restricted Voronoi cells and cleaned to a manifold
-  * (see sphere_cover.h). The vertices are new points, as with pcl::Poisson: the output cloud holds them, with
+  * corner), the vertices are connected by their restricted Delaunay surface (the Delaunay faces between
+  * tetrahedra labelled inside and outside, made a disk around every vertex, refined where points lie too far
+  * from it; see sphere_cover.h), so triangles cannot cross. The vertices are new points, as with pcl::Poisson: the output cloud holds them, with
   * their normals. Weights: the `weight` field of PointWeighted (BayesianShrink's output), 1 for other types.
   * Input normals need no orientation; output triangles are consistently oriented, outward where closed.
   */
