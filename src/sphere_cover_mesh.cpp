@@ -40,6 +40,8 @@ constexpr double kOversizedFace = 1.0;
 constexpr float kCreasePair = 0.9f;
 // A vertex this flat (CoverSphere::flatness) may seed the orientation of its group.
 constexpr float kFlatSeed = 0.5f;
+// The vertices on the hull turn a group over when their mean facing (trust-weighted cosines) is below minus this.
+constexpr double kHullAgreement = 0.1;
 // Fewer inside tetrahedra than this, together at the bounding vertices, are no open side of the surface
 // (measured: a lone one on fandisk's hull, a wrong vote; groups of two at the rim of a small open dome).
 constexpr std::size_t kMinOpenSide = 2;
@@ -540,6 +542,33 @@ void RestrictedDelaunay::orientNormals ()
     if (turn.empty ())
       break;
   }
+  // A seed's facing decides its group, and one seed can be wrong (measured: a stray vertex of a box with 20 %
+  // outliers turned the whole surface inside out, and no triangle was left). The vertices on the hull know
+  // better: at each of them the outward normal has the hull, and so the vertices' centroid, behind it. Where they
+  // agree clearly, they decide.
+  Eigen::Vector3d all = Eigen::Vector3d::Zero ();
+  for (int v = DelaunayTetrahedralisation::kBoundingVertices; v < n; ++v)
+    all += dt.position (v);
+  all /= static_cast<double> (std::max (1, n - DelaunayTetrahedralisation::kBoundingVertices));
+  std::vector<char> on_hull (n, 0);
+  for (int t = 0; t < dt.tetCapacity (); ++t)
+    if (dt.alive (t) && boundingCount (t) > 0)
+      for (const int v : dt.tet (t))
+        if (real (v))
+          on_hull[v] = 1;
+  std::vector<double> vote (centroid.size (), 0.0), weight (centroid.size (), 0.0);
+  for (int v = DelaunayTetrahedralisation::kBoundingVertices; v < n; ++v)
+  {
+    const Eigen::Vector3d out = dt.position (v) - all;
+    if (!on_hull[v] || adjacent[v].empty () || !(out.norm () > 0.0))
+      continue;
+    const double trust = trusted (flatness[v]);
+    vote[group[v]] += trust * normal[v].cast<double> ().dot (out.normalized ());
+    weight[group[v]] += trust;
+  }
+  for (int v = DelaunayTetrahedralisation::kBoundingVertices; v < n; ++v)
+    if (!adjacent[v].empty () && vote[group[v]] < -kHullAgreement * weight[group[v]])
+      normal[v] = -normal[v];
 }
 
 // Inside or outside: where the circumcentre lies against the tangent planes of the tetrahedron's vertices (its
