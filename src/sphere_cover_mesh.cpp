@@ -39,6 +39,11 @@ constexpr double kOversizedFace = 1.0;
 // Nearby vertices whose normals are further apart than this (|cos|) may lie on two sides of a sharp edge.
 constexpr float kCreasePair = 0.9f;
 // A vertex this flat (CoverSphere::flatness) may seed the orientation of its group.
+// The crease pass may move a vertex's fan away from the points of its cell by this many sample spacings on
+// average: about the shrink's rounding of a real crease. The dragon's coarse mesh shows false creases on curved
+// parts, whose moves go farther (measured: points farther than 0.5 % of the diagonal from the mesh 3.7 -> 1.7 %,
+// 1.2 % with no move at all; fandisk's edge normal error 15.9 -> 16.3 degrees, greedy's 35.6).
+constexpr double kCreaseRounding = 3.0;
 constexpr float kFlatSeed = 0.5f;
 // The vertices on the hull turn a group over when their mean facing (trust-weighted cosines) is below minus this.
 constexpr double kHullAgreement = 0.1;
@@ -1772,6 +1777,45 @@ void RestrictedDelaunay::sharpen ()
   {
     std::vector<int> near;
     const float reach = cover.reach () + sample_spacing;  // (the nearest sample point may be a spacing off)
+    // A move must keep the vertex's fan near the points it stands for (measured on the dragon: the points
+    // farther than 0.5 % of the diagonal from the mesh went from 1.2 to 3.7 % when every move was kept).
+    {
+      std::vector<std::vector<int>> fan_before (moved.size ()), fan_after (moved.size ()), cell (moved.size ());
+      for (std::size_t t = 0; t < tris.size (); ++t)
+        for (const int v : tris[t])
+          fan_before[v].push_back (static_cast<int> (t));
+      for (std::size_t t = 0; t < sharpened.size (); ++t)
+        for (const int v : sharpened[t])
+          fan_after[v].push_back (static_cast<int> (t));
+      for (std::size_t i = 0; i < points.size (); ++i)
+      {
+        const int row = point_vertex[i * kNearestVertices];
+        if (row >= 0)
+          cell[vertex_ids[row]].push_back (static_cast<int> (i));
+      }
+      auto meanDistance = [&] (int v, const std::vector<Eigen::Vector3f> &pos, const std::vector<Triangle> &tt,
+                               const std::vector<int> &fan) {
+        double sum = 0.0;
+        for (const int i : cell[v])
+        {
+          double best = std::numeric_limits<double>::infinity ();
+          for (const int t : fan)
+            best = std::min (best, squaredDistanceToTriangle (points[i].cast<double> (), pos[tt[t][0]].cast<double> (),
+                                                            pos[tt[t][1]].cast<double> (), pos[tt[t][2]].cast<double> ()));
+          sum += std::sqrt (best);
+        }
+        return sum / static_cast<double> (cell[v].size ());
+      };
+      std::vector<char> back (moved.size (), 0);
+#pragma omp parallel for schedule(dynamic, 64) num_threads(threadCount (o.threads))
+      for (std::size_t v = 0; v < moved.size (); ++v)
+        if (moved[v] != vertex_out[v] && !cell[v].empty () && !fan_after[v].empty ())
+          back[v] = meanDistance (static_cast<int> (v), moved, sharpened, fan_after[v]) >
+                    meanDistance (static_cast<int> (v), vertex_out, tris, fan_before[v]) + kCreaseRounding * sample_spacing;
+      for (std::size_t v = 0; v < moved.size (); ++v)
+        if (back[v])
+          moved[v] = vertex_out[v];
+    }
     for (std::size_t v = 0; v < moved.size (); ++v)
     {
       if (moved[v] == vertex_out[v])
