@@ -398,18 +398,17 @@ TEST (SphereCoverMesher, RobustnessMatrixSubset)
 
 TEST (SphereCoverMesher, SharpCornersAndEdgesOfCadShapes)
 {
-  // The octahedron's six corners stay near the mesh, and fandisk's sharp edges keep their faces' normals: the
-  // triangles within 1 % of the diagonal of an edge at most half PCL greedy's error. Measured at tolerance
-  // 0.0005: the farthest corner 1.01 % of the diagonal (seed 1), 0.83 % (seed 2); the issue asks for 1 %, which
-  // holds on neither seed at 0.001-0.002 (1.2-1.5 %), so the bound here is what the mesher keeps today, 1.25 %.
-  // Fandisk (seed 1): 15.9 degrees, greedy 35.6.
+  // The octahedron's six corners stay on the mesh (within 1 % of the diagonal), and fandisk's sharp edges keep
+  // their faces' normals: the triangles within 1 % of the diagonal of an edge at most half PCL greedy's error.
+  // Measured at tolerance 0.0005, seed 1: the farthest corner 0.93 % of the diagonal (0.67-0.93 % over
+  // tolerances 0.0005-0.005 and seeds 1-2 in bayesmesh_matrix); fandisk 16.3 degrees, greedy 35.6.
   const std::string fandisk_path = std::string (BAYESMESH_DATA_DIR) + "/fandisk.off";
   const test::MatrixShape octahedron = test::matrixShape ("octahedron", fandisk_path);
   const Mesh m = runMatrixShape (octahedron, 0.005, 0.05, 0.0005).mesh;
   ASSERT_FALSE (m.triangles.empty ());
   const test::TriangleMeshDistance to_mesh (m.vertices, m.triangles);
   for (const auto &corner : octahedron.corners)
-    EXPECT_LE (to_mesh.distance (corner.cast<double> ()), 0.0125 * octahedron.truth->diagonal ()) << corner.transpose ();
+    EXPECT_LE (to_mesh.distance (corner.cast<double> ()), 0.01 * octahedron.truth->diagonal ()) << corner.transpose ();
 
   const test::MatrixShape fandisk = test::matrixShape ("fandisk", fandisk_path);
   test::SampleOptions o;
