@@ -1829,9 +1829,13 @@ void RestrictedDelaunay::sharpen ()
   // around them: each connected group of flipped triangles is a patch with the border it had, so putting all
   // of its triangles back restores the mesh there exactly. A few rounds; if cuts are left, no crease pass.
   std::unordered_map<std::uint64_t, std::vector<int>> edge_faces;
-  for (std::size_t t = 0; t < sharpened.size (); ++t)
-    for (int e = 0; e < 3; ++e)
-      edge_faces[edgeKey (sharpened[t][e], sharpened[t][(e + 1) % 3])].push_back (static_cast<int> (t));
+  auto indexEdges = [&] {
+    edge_faces.clear ();
+    for (std::size_t t = 0; t < sharpened.size (); ++t)
+      for (int e = 0; e < 3; ++e)
+        edge_faces[edgeKey (sharpened[t][e], sharpened[t][(e + 1) % 3])].push_back (static_cast<int> (t));
+  };
+  indexEdges ();
   auto changed = [&] (std::size_t t) { return sharpened[t] != tris[t]; };
   for (int round = 0; round < 8; ++round)
   {
@@ -1856,13 +1860,14 @@ void RestrictedDelaunay::sharpen ()
           }
     if (moved_back && round < 4)
       continue;
+    // (A patch once restored is unchanged, so later patches never enter it: one mark per round will do.)
+    std::vector<char> in_patch (sharpened.size (), 0);
     for (const auto &pr : pairs)
       for (const auto seed : {pr.first, pr.second})
       {
         if (!changed (seed))
           continue;
         std::vector<std::size_t> patch{seed};
-        std::vector<char> in_patch (sharpened.size (), 0);
         in_patch[seed] = 1;
         for (std::size_t i = 0; i < patch.size (); ++i)
           for (int e = 0; e < 3; ++e)
@@ -1879,10 +1884,7 @@ void RestrictedDelaunay::sharpen ()
             moved[v] = vertex_out[v];
         }
       }
-    edge_faces.clear ();
-    for (std::size_t t = 0; t < sharpened.size (); ++t)
-      for (int e = 0; e < 3; ++e)
-        edge_faces[edgeKey (sharpened[t][e], sharpened[t][(e + 1) % 3])].push_back (static_cast<int> (t));
+    indexEdges ();
   }
   if (findSelfIntersections (moved, sharpened).empty () && sameBorders (tris, sharpened))
   {
