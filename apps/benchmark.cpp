@@ -120,6 +120,7 @@ int main (int argc, char **argv)
         app::resetPeakMemory ();
         app::Stopwatch mesh_watch;
         SphereCoverMesher<PointWeighted> mesher;
+        mesher.setNumberOfThreads (threads);
         mesher.setInputCloud (shrunk);
         pcl::PointCloud<PointWeighted> vertices;
         std::vector<pcl::Vertices> polygons;
