@@ -49,8 +49,8 @@ int main (int argc, char **argv)
     {
       app::printUsage ("bayesmesh_benchmark", "[IN...] [options]",
                        "Times the stages with their default (automatic) parameters on the merged input files, "
-                       "or on a synthetic shape, and prints wall time (also as multiples of one k = 20 nearest-neighbour pass "
-                       "over the same points, measured first) and peak memory.",
+                       "or on a synthetic shape, and prints wall time (also as multiples of one k = 20 "
+                       "nearest-neighbour pass over the same points, measured first) and peak memory.",
                        options);
       return 0;
     }
@@ -107,8 +107,9 @@ int main (int argc, char **argv)
       shrink.process (result);
       const double shrink_seconds = watch.seconds ();
       std::printf ("shrink           %.3f s (%.2f kNN): %d iterations (%s), final filter removed %zu, %zu points "
-                   "left\n", shrink_seconds, shrink_seconds / knn, shrink.getIterations (), shrink.hasConverged () ? "converged" : "NOT converged",
-                   shrink.getRemovedIndices ().size (), result.size ());
+                   "left\n", shrink_seconds, shrink_seconds / knn, shrink.getIterations (),
+                   shrink.hasConverged () ? "converged" : "NOT converged", shrink.getRemovedIndices ().size (),
+                   result.size ());
       const auto &t = shrink.getTimings ();
       std::printf ("  of which: neighbour graph %.3f s, PCA frames and weights %.3f s, updates %.3f s, final filter "
                    "%.3f s\n", t.graph, t.frames, t.updates, t.final_filter);
@@ -126,9 +127,9 @@ int main (int argc, char **argv)
         std::vector<pcl::Vertices> polygons;
         mesher.reconstruct (vertices, polygons);
         const double mesh_seconds = mesh_watch.seconds ();
-        std::printf ("mesh             %.3f s (%.2f kNN): %zu spheres, %zu vertices, %zu triangles, %zu holes filled, "
-                     "%zu left\n", mesh_seconds, mesh_seconds / knn, mesher.getNumberOfSpheres (), vertices.size (), polygons.size (),
-                     mesher.getHolesFilled (), mesher.getHolesLeft ());
+        std::printf ("mesh             %.3f s (%.2f kNN): %zu spheres, %zu vertices, %zu triangles, %zu holes "
+                     "filled, %zu left\n", mesh_seconds, mesh_seconds / knn, mesher.getNumberOfSpheres (),
+                     vertices.size (), polygons.size (), mesher.getHolesFilled (), mesher.getHolesLeft ());
         std::printf ("  peak during the mesher %s, %s above what the process held before it\n",
                      app::formatBytes (app::peakMemoryBytes ()).c_str (),
                      app::formatBytes (app::peakMemoryBytes () - held).c_str ());

@@ -38,12 +38,12 @@ constexpr double kOversizedFill = 0.8;
 constexpr double kOversizedFace = 1.0;
 // Nearby vertices whose normals are further apart than this (|cos|) may lie on two sides of a sharp edge.
 constexpr float kCreasePair = 0.9f;
-// A vertex this flat (CoverSphere::flatness) may seed the orientation of its group.
 // The crease pass may move a vertex's fan away from the points of its cell by this many sample spacings on
 // average: about the shrink's rounding of a real crease. The dragon's coarse mesh shows false creases on curved
 // parts, whose moves go farther (measured: points farther than 0.5 % of the diagonal from the mesh 3.7 -> 1.7 %,
 // 1.2 % with no move at all; fandisk's edge normal error 15.9 -> 16.3 degrees, greedy's 35.6).
 constexpr double kCreaseRounding = 3.0;
+// A vertex this flat (CoverSphere::flatness) may seed the orientation of its group.
 constexpr float kFlatSeed = 0.5f;
 // The vertices on the hull turn a group over when their mean facing (trust-weighted cosines) is below minus this.
 constexpr double kHullAgreement = 0.1;
@@ -120,6 +120,16 @@ float trusted (float flatness)
 float sameFacing (const Eigen::Vector3f &na, const Eigen::Vector3f &nb, const Eigen::Vector3f &u)
 {
   return na.dot (nb) - na.dot (u) * nb.dot (u);
+}
+
+// The triangles around each of n vertices.
+std::vector<std::vector<int>> facesOfVertices (const std::vector<Triangle> &tris, std::size_t n)
+{
+  std::vector<std::vector<int>> faces (n);
+  for (std::size_t t = 0; t < tris.size (); ++t)
+    for (const int v : tris[t])
+      faces[v].push_back (static_cast<int> (t));
+  return faces;
 }
 
 // Squared distance from p to triangle (a, b, c), by the region of the triangle's plane p projects into.
@@ -1248,10 +1258,7 @@ void RestrictedDelaunay::extract ()
 void RestrictedDelaunay::measure ()
 {
   const int n = dt.vertexCount ();
-  std::vector<std::vector<int>> faces_of (n);
-  for (std::size_t t = 0; t < tris.size (); ++t)
-    for (const int v : tris[t])
-      faces_of[v].push_back (static_cast<int> (t));
+  const std::vector<std::vector<int>> faces_of = facesOfVertices (tris, n);
   const std::size_t count = points.size ();
   point_distance.assign (count, std::numeric_limits<float>::infinity ());
   point_triangle.assign (count, -1);
@@ -1780,13 +1787,9 @@ void RestrictedDelaunay::sharpen ()
     // A move must keep the vertex's fan near the points it stands for (measured on the dragon: the points
     // farther than 0.5 % of the diagonal from the mesh went from 1.2 to 3.7 % when every move was kept).
     {
-      std::vector<std::vector<int>> fan_before (moved.size ()), fan_after (moved.size ()), cell (moved.size ());
-      for (std::size_t t = 0; t < tris.size (); ++t)
-        for (const int v : tris[t])
-          fan_before[v].push_back (static_cast<int> (t));
-      for (std::size_t t = 0; t < sharpened.size (); ++t)
-        for (const int v : sharpened[t])
-          fan_after[v].push_back (static_cast<int> (t));
+      const std::vector<std::vector<int>> fan_before = facesOfVertices (tris, moved.size ()),
+                                          fan_after = facesOfVertices (sharpened, moved.size ());
+      std::vector<std::vector<int>> cell (moved.size ());
       for (std::size_t i = 0; i < points.size (); ++i)
       {
         const int row = point_vertex[i * kNearestVertices];
@@ -1798,9 +1801,10 @@ void RestrictedDelaunay::sharpen ()
         double sum = 0.0;
         for (const int i : cell[v])
         {
+          const Eigen::Vector3d p = points[i].cast<double> ();
           double best = std::numeric_limits<double>::infinity ();
           for (const int t : fan)
-            best = std::min (best, squaredDistanceToTriangle (points[i].cast<double> (), pos[tt[t][0]].cast<double> (),
+            best = std::min (best, squaredDistanceToTriangle (p, pos[tt[t][0]].cast<double> (),
                                                             pos[tt[t][1]].cast<double> (), pos[tt[t][2]].cast<double> ()));
           sum += std::sqrt (best);
         }
