@@ -143,7 +143,8 @@ double currentMemoryBytes ()
   return pages_resident * static_cast<double> (sysconf (_SC_PAGESIZE));
 }
 
-FilteredCloud filterOutliers (const pcl::PointCloud<pcl::PointXYZ>::ConstPtr &cloud, int threads)
+FilteredCloud filterOutliers (const pcl::PointCloud<pcl::PointXYZ>::ConstPtr &cloud, int threads,
+                              pcl::Indices *kept_out)
 {
   Stopwatch watch;
   DensityOutlierFilter<pcl::PointXYZ> filter;
@@ -159,7 +160,10 @@ FilteredCloud filterOutliers (const pcl::PointCloud<pcl::PointXYZ>::ConstPtr &cl
     out.densities[j] = filter.getDensities ()[kept[j]];
   out.sigma = filter.getSigma ();
   out.removed = cloud->size () - kept.size ();
+  out.sparse_surface = filter.getNumberOfSparseSurfacePoints ();
   out.seconds = watch.seconds ();
+  if (kept_out)
+    *kept_out = std::move (kept);
   return out;
 }
 

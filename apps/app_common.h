@@ -79,9 +79,12 @@ struct FilteredCloud
   std::vector<float> densities;
   double sigma = 0.0;
   std::size_t removed = 0;
+  std::size_t sparse_surface = 0;  // kept though sparser than xi (DensityOutlierFilter::getNumberOfSparseSurfacePoints)
   double seconds = 0.0;
 };
-FilteredCloud filterOutliers (const pcl::PointCloud<pcl::PointXYZ>::ConstPtr &cloud, int threads);
+/** \a kept (if given): the input indices of the points kept, in order. */
+FilteredCloud filterOutliers (const pcl::PointCloud<pcl::PointXYZ>::ConstPtr &cloud, int threads,
+                              pcl::Indices *kept = nullptr);
 
 /** Before any work: \a out can be written (checkWritable) and is none of \a inputs (checkNotAnInput). */
 void checkOutput (const std::string &out, const std::vector<std::string> &extensions,

@@ -10,7 +10,13 @@
 #include "synthetic_input.h"
 
 #include <bayesmesh/neighbours.h>
+#include <pcl/common/io.h>
+#include <pcl/kdtree/kdtree_flann.h>
+
+#include <algorithm>
+#include <cmath>
 #include <cstdio>
+#include <memory>
 
 using namespace bayesmesh;
 
@@ -32,6 +38,86 @@ double nearestNeighbourPassSeconds (const pcl::PointCloud<pcl::PointXYZ> &cloud,
   return watch.seconds ();
 }
 
+// -accuracy on a synthetic shape: what the filters removed and how close the shrunk cloud is to the true
+// surface, against the sample's ground truth.
+struct Accuracy
+{
+  const test::SampledCloud &sample;
+  test::Shape shape;
+  double noise;  // Gaussian noise deviation, in the shape's units
+
+  // Outliers farther than 3 and 5 noise deviations from the surface (the band below 3 cannot be told apart).
+  void printRemoved (const char *stage, const std::vector<std::uint8_t> &removed) const
+  {
+    std::size_t surface = 0, surface_removed = 0, far3 = 0, far3_removed = 0, far5 = 0, far5_removed = 0;
+    for (std::size_t i = 0; i < removed.size (); ++i)
+    {
+      if (!sample.is_outlier[i])
+      {
+        ++surface;
+        surface_removed += removed[i];
+        continue;
+      }
+      const double d = test::distanceToSurface (shape, sample.cloud->points[i].getVector3fMap ().cast<double> ());
+      if (d > 3.0 * noise)
+      {
+        ++far3;
+        far3_removed += removed[i];
+      }
+      if (d > 5.0 * noise)
+      {
+        ++far5;
+        far5_removed += removed[i];
+      }
+    }
+    auto share = [] (std::size_t part, std::size_t whole) { return whole ? static_cast<double> (part) / whole : 0.0; };
+    std::printf ("  accuracy after %s: surface points removed %zu of %zu (%.3f %%); outlier recall beyond 3 noise "
+                 "deviations %.4f (%zu), beyond 5 %.4f (%zu)\n", stage, surface_removed, surface,
+                 100.0 * share (surface_removed, surface), share (far3_removed, far3), far3, share (far5_removed, far5),
+                 far5);
+  }
+
+  // The shrunk cloud's distance to the truth, and the share of the true surface farther than 2 local spacings
+  // (1 / sqrt of the sampling density there) from it.
+  void printShrunk (const pcl::PointCloud<PointWeighted> &shrunk) const
+  {
+    const double diag = test::diagonal (shape);
+    std::vector<double> d (shrunk.size ());
+    double sum2 = 0.0;
+    for (std::size_t i = 0; i < shrunk.size (); ++i)
+    {
+      d[i] = test::distanceToSurface (shape, shrunk[i].getVector3fMap ().cast<double> ());
+      sum2 += d[i] * d[i];
+    }
+    std::sort (d.begin (), d.end ());
+    const double rms = d.empty () ? 0.0 : std::sqrt (sum2 / d.size ());
+    const double p99 = d.empty () ? 0.0 : d[static_cast<std::size_t> (0.99 * (d.size () - 1))];
+    pcl::PointCloud<pcl::PointXYZ>::Ptr xyz (new pcl::PointCloud<pcl::PointXYZ>);
+    pcl::copyPointCloud (shrunk, *xyz);
+    pcl::KdTreeFLANN<pcl::PointXYZ> tree;
+    tree.setInputCloud (xyz);
+    const std::vector<Eigen::Vector3f> truth = test::sampleTrueSurface (shape, 50000, 7);
+    std::size_t far = 0;
+    double worst = 0.0;
+    pcl::Indices nearest (1);
+    std::vector<float> d2 (1);
+    for (const auto &t : truth)
+    {
+      const Eigen::Vector3d p = t.cast<double> ();
+      const double spacing = 1.0 / std::sqrt (sample.surface_density (p, test::closestSurfaceNormal (shape, p)));
+      pcl::PointXYZ q (t.x (), t.y (), t.z ());
+      if (tree.nearestKSearch (q, 1, nearest, d2) < 1)
+        continue;
+      const double in_spacings = std::sqrt (d2[0]) / spacing;
+      worst = std::max (worst, in_spacings);
+      far += in_spacings > 2.0;
+    }
+    std::printf ("  accuracy of the shrunk cloud: RMS to the truth %.4f %% of the diagonal, p99 %.4f %%; true surface "
+                 "farther than 2 local spacings %.3f %% (worst %.2f spacings)\n", 100.0 * rms / diag,
+                 100.0 * p99 / diag, 100.0 * far / truth.size (), worst);
+  }
+};
+
 }  // namespace
 
 int main (int argc, char **argv)
@@ -40,6 +126,8 @@ int main (int argc, char **argv)
       {"-stages", "filter|shrink|mesh", "filter only; filter + shrink (weights inside) + final filter; all of "
                                         "that + the mesher", "shrink"},
       {"-threads", "N", "OpenMP threads, 0 = all cores", "0"},
+      {"-accuracy", "0|1", "synthetic input: also what the filters removed (surface points, outliers beyond 3 and 5 "
+                           "noise deviations) and the shrunk cloud's distance to the true surface (not timed; the sample is kept, so the memory figures are not the plain run's)", "0"},
   };
   for (const auto &o : app::syntheticOptions ("1000000", "0.01", "0.1"))
     options.push_back (o);
@@ -61,12 +149,22 @@ int main (int argc, char **argv)
 
     auto cloud = std::make_shared<pcl::PointCloud<pcl::PointXYZ>> ();
     std::string source;
+    const bool accuracy = args.integer ("-accuracy", 0) != 0;
+    test::SampledCloud sample;
+    std::unique_ptr<Accuracy> check;
     if (args.positional ().empty ())
     {
       const test::SampleOptions o = app::syntheticInput (args, 1e6, 0.01, 0.1);
-      cloud = test::sampleShape (o).cloud;
+      sample = test::sampleShape (o);
+      cloud = sample.cloud;
       source = std::string ("synthetic ") + test::shapeName (o.shape);
+      if (accuracy)
+        check.reset (new Accuracy {sample, o.shape, o.noise * test::diagonal (o.shape)});
+      else
+        sample = test::SampledCloud ();
     }
+    else if (accuracy)
+      throw std::runtime_error ("-accuracy needs a synthetic input (no input file)");
     else
     {
       UnitFrame frame;  // timings and memory only: the unit frame the apps work in
@@ -89,12 +187,22 @@ int main (int argc, char **argv)
     };
 
     app::Stopwatch total;
-    app::FilteredCloud filtered = app::filterOutliers (cloud, threads);
+    pcl::Indices first_kept;
+    app::FilteredCloud filtered = app::filterOutliers (cloud, threads, check ? &first_kept : nullptr);
     cloud.reset ();  // as in bayesmesh_shrink: the stages after the filter work on its output only
     releaseFreedMemory ();
-    std::printf ("density filter   %.3f s (%.2f kNN): sigma %.6g, removed %zu\n", filtered.seconds,
-                 filtered.seconds / knn, filtered.sigma, filtered.removed);
+    std::printf ("density filter   %.3f s (%.2f kNN): sigma %.6g, removed %zu (kept %zu sparse points on a coherent "
+                 "surface)\n", filtered.seconds, filtered.seconds / knn, filtered.sigma, filtered.removed,
+                 filtered.sparse_surface);
     memory ();
+    std::vector<std::uint8_t> removed;
+    if (check)
+    {
+      removed.assign (sample.cloud->size (), 1);
+      for (const auto i : first_kept)
+        removed[i] = 0;
+      check->printRemoved ("the density filter", removed);
+    }
     if (stages != "filter")
     {
       app::Stopwatch watch;
@@ -110,6 +218,13 @@ int main (int argc, char **argv)
                    "left\n", shrink_seconds, shrink_seconds / knn, shrink.getIterations (),
                    shrink.hasConverged () ? "converged" : "NOT converged", shrink.getRemovedIndices ().size (),
                    result.size ());
+      if (check)
+      {
+        for (const auto j : shrink.getRemovedIndices ())
+          removed[first_kept[j]] = 1;
+        check->printRemoved ("both filters", removed);
+        check->printShrunk (result);
+      }
       const auto &t = shrink.getTimings ();
       std::printf ("  of which: neighbour graph %.3f s, PCA frames and weights %.3f s, updates %.3f s, final filter "
                    "%.3f s\n", t.graph, t.frames, t.updates, t.final_filter);

@@ -12,7 +12,10 @@ inline std::vector<Option> syntheticOptions (const std::string &n, const std::st
           {"-n", "N", "synthetic points", n},
           {"-noise", "F", "synthetic Gaussian noise, fraction of the diagonal", noise},
           {"-outliers", "F", "synthetic uniform outliers, fraction of the points", outliers},
-          {"-seed", "N", "synthetic sampling seed", "1"}};
+          {"-seed", "N", "synthetic sampling seed", "1"},
+          {"-sampling", "NAME", "synthetic sampling: uniform|ramp (linear along z)|scan (dense facing +z, sparse at "
+                                "grazing angles)", "uniform"},
+          {"-ratio", "R", "densest / sparsest sampling density of ramp and scan", "20"}};
 }
 
 inline test::SampleOptions syntheticInput (const Arguments &args, double n, double noise, double outliers)
@@ -26,6 +29,16 @@ inline test::SampleOptions syntheticInput (const Arguments &args, double n, doub
   o.noise = args.number ("-noise", noise);
   o.outlier_fraction = args.number ("-outliers", outliers);
   o.seed = static_cast<std::uint64_t> (args.integer ("-seed", 1));
+  const std::string sampling = args.text ("-sampling", "uniform");
+  if (sampling == "ramp")
+    o.sampling = test::Sampling::Ramp;
+  else if (sampling == "scan")
+    o.sampling = test::Sampling::Scan;
+  else if (sampling != "uniform")
+    throw std::runtime_error ("-sampling takes uniform, ramp or scan");
+  o.sampling_ratio = o.sampling == test::Sampling::Uniform ? 1.0 : args.number ("-ratio", 20.0);
+  if (!(o.sampling_ratio >= 1.0))
+    throw std::runtime_error ("-ratio must be at least 1");
   return o;
 }
 

@@ -333,9 +333,9 @@ void shrinkPoints (ShrinkState &state, const std::vector<float> &densities, doub
                                  o.threads);
     KernelDensity::Decision decision = density.decide (0.0, kDefaultWidthFactor, true);
     state.final_sigma = decision.sigma;
-    const double threshold = kDefaultThresholdRatio * decision.mean;
-    for (std::size_t u = 0; u < m; ++u)
-      state.kept[u] = decision.densities[u] > threshold;
+    const std::vector<std::uint8_t> kept =
+        density.keep (decision.densities, decision.sigma, decision.mean, kDefaultThresholdRatio);
+    state.kept.assign (kept.begin (), kept.end ());
     state.final_density = std::move (decision.densities);
     state.point_to_unique = density.pointToUnique ();
   }

@@ -4,6 +4,8 @@
 
 #include <omp.h>
 
+#include <Eigen/Eigenvalues>
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -109,6 +111,228 @@ KernelDensity::Decision KernelDensity::decide (double user_sigma, double width_f
       d.densities[i] = distinct[point_to_unique_[i]];
   }
   return d;
+}
+
+namespace {
+
+// The plane of a point's neighbours (kept by KernelDensity::keep for the sparse points and their neighbours).
+struct LocalPlane
+{
+  float normal[3] = {0.0f, 0.0f, 1.0f};
+  float offset = 0.0f;     // n . x on the plane
+  float tolerance = 0.0f;  // how far off it a point still lies on it
+  bool flat = false;
+
+  float distance (const float *p) const
+  {
+    return std::abs (normal[0] * p[0] + normal[1] * p[1] + normal[2] * p[2] - offset);
+  }
+};
+
+// Buffers of fitLocalPlane, one set a thread.
+struct PlaneBuffers
+{
+  std::vector<char> inlier;
+  std::vector<double> residual, sorted;
+};
+
+// The plane of the points nb[0..count) (without the point itself: an outlier beside a surface does not tilt it).
+// Fitted twice, the second time without the points farther than 3 robust deviations (1.4826 x the median
+// distance) from the first plane, so that outliers among a sparse region's points (where both are about as
+// dense) neither tilt nor thicken the plane a point is measured against. Flat is judged on all of them (what
+// kFlatRatio was measured on: the refit's inliers, cut along the first normal, would make a ball of outliers look
+// flat) and the refit no thicker than sigma.
+LocalPlane fitLocalPlane (const float *xyz, const std::uint32_t *nb, int count, double flat_ratio, double sigma,
+                          PlaneBuffers &buffers)
+{
+  LocalPlane plane;
+  if (count < 5)
+    return plane;  // too few to tell a plane from chance
+  auto point = [&] (int j) {
+    return Eigen::Map<const Eigen::Vector3f> (xyz + 3 * static_cast<std::size_t> (nb[j])).cast<double> ();
+  };
+  std::vector<char> &inlier = buffers.inlier;
+  inlier.assign (count, 1);
+  int inliers = count;
+  Eigen::Vector3d centroid, n, lambda;
+  bool flat_shape = false;
+  for (int pass = 0; pass < 2; ++pass)
+  {
+    centroid.setZero ();
+    for (int j = 0; j < count; ++j)
+      if (inlier[j])
+        centroid += point (j);
+    centroid /= inliers;
+    Eigen::Matrix3d covariance = Eigen::Matrix3d::Zero ();
+    for (int j = 0; j < count; ++j)
+      if (inlier[j])
+      {
+        const Eigen::Vector3d d = point (j) - centroid;
+        covariance.noalias () += d * d.transpose ();
+      }
+    covariance /= inliers;
+    Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig;
+    eig.computeDirect (covariance);
+    lambda = eig.eigenvalues ().cwiseMax (0.0);
+    n = eig.eigenvectors ().col (0);
+    if (pass == 1)
+      break;
+    flat_shape = lambda[0] < flat_ratio * lambda[1];
+    if (!flat_shape)
+      return plane;
+    buffers.residual.resize (count);
+    for (int j = 0; j < count; ++j)
+      buffers.residual[j] = std::abs (n.dot (point (j) - centroid));
+    buffers.sorted = buffers.residual;
+    std::nth_element (buffers.sorted.begin (), buffers.sorted.begin () + count / 2, buffers.sorted.end ());
+    const double limit = 3.0 * 1.4826 * buffers.sorted[count / 2];
+    inliers = 0;
+    for (int j = 0; j < count; ++j)
+    {
+      inlier[j] = buffers.residual[j] <= limit;
+      inliers += inlier[j];
+    }
+    if (inliers == count || inliers < 5)
+      break;  // nothing to drop, or too few left to refit: the first plane
+  }
+  if (inliers < 5)
+    inliers = count;
+  plane.normal[0] = static_cast<float> (n.x ());
+  plane.normal[1] = static_cast<float> (n.y ());
+  plane.normal[2] = static_cast<float> (n.z ());
+  plane.offset = static_cast<float> (n.dot (centroid));
+  // 3 deviations across the plane, and a tenth of the spread along it for rounding and curvature.
+  plane.tolerance = static_cast<float> (3.0 * std::sqrt (lambda[0]) + 0.1 * std::sqrt (lambda[1]));
+  plane.flat = flat_shape && lambda[0] <= sigma * sigma;
+  return plane;
+}
+
+}  // namespace
+
+std::vector<std::uint8_t> KernelDensity::keep (const std::vector<float> &distinct_densities, double sigma,
+                                              double mean, double threshold_ratio, std::size_t *sparse_kept) const
+{
+  const double threshold = threshold_ratio * mean;  // xi
+  const std::size_t m = multiplicity_.size ();
+  if (distinct_densities.size () != m)
+    throw std::invalid_argument ("KernelDensity::keep: one density a distinct point is needed");
+  if (sparse_kept)
+    *sparse_kept = 0;
+  std::vector<std::uint8_t> kept (m);
+  for (std::size_t u = 0; u < m; ++u)
+    kept[u] = distinct_densities[u] > threshold;
+  if (support_.size () != m || m < 2)
+    return kept;  // no neighbour lists (fewer than two distinct points): the paper's rule alone
+
+  // Candidates: sparse points whose surroundings are sparse too (their neighbours' mean density at most
+  // kSparseSurroundings x the mean: a sparse point among dense ones, a noise tail, a corner or an outlier beside
+  // the surface, goes as in the paper) and which are not isolated (denser than threshold_ratio x their neighbours'
+  // mean: an outlier beside a sparse region is sparser than that region's points). Only they and their neighbours
+  // need a plane.
+  constexpr std::uint8_t kCandidate = 1, kNeedsPlane = 2;
+  std::vector<std::uint8_t> role (m, 0);
+  const int width = std::max (1, support_.width ());
+  std::size_t candidates = 0;
+  {
+    std::vector<std::uint32_t> nb (width);
+    NeighbourTable::Reader cursor (support_, 0);
+    for (std::size_t u = 0; u < m; ++u)
+    {
+      if (kept[u])
+      {
+        cursor.nextWhile ([] (std::uint32_t) { return false; });
+        continue;
+      }
+      const int count = cursor.next (nb.data ());
+      double around = 0.0;
+      for (int j = 0; j < count; ++j)
+        around += distinct_densities[nb[j]];
+      const bool sparse_surroundings = around <= kSparseSurroundings * mean * count;
+      const bool isolated = !(distinct_densities[u] * count > threshold_ratio * around);
+      if (count == 0 || !sparse_surroundings || isolated)
+        continue;
+      role[u] |= kCandidate | kNeedsPlane;
+      ++candidates;
+      for (int j = 0; j < count; ++j)
+        role[nb[j]] |= kNeedsPlane;
+    }
+  }
+  if (candidates == 0)
+    return kept;
+
+  std::vector<std::uint32_t> plane_of (m, std::numeric_limits<std::uint32_t>::max ());
+  std::uint32_t planes = 0;
+  for (std::size_t u = 0; u < m; ++u)
+    if (role[u] & kNeedsPlane)
+      plane_of[u] = planes++;
+  std::vector<LocalPlane> plane (planes);
+  std::vector<std::uint8_t> coherent (planes, 0);  // the point lies on its own neighbours' flat plane
+  const long long blocks = static_cast<long long> ((m + NeighbourTable::kBlock - 1) / NeighbourTable::kBlock);
+#pragma omp parallel num_threads(threadCount (threads_))
+  {
+    std::vector<std::uint32_t> nb (width);
+    PlaneBuffers buffers;
+#pragma omp for schedule(static)
+    for (long long b = 0; b < blocks; ++b)
+    {
+      const std::size_t begin = static_cast<std::size_t> (b) * NeighbourTable::kBlock;
+      NeighbourTable::Reader cursor (support_, begin);
+      for (std::size_t u = begin, end = std::min (m, begin + NeighbourTable::kBlock); u < end; ++u)
+      {
+        if (!(role[u] & kNeedsPlane))
+        {
+          cursor.nextWhile ([] (std::uint32_t) { return false; });
+          continue;
+        }
+        const int count = cursor.next (nb.data ());
+        LocalPlane &q = plane[plane_of[u]];
+        q = fitLocalPlane (xyz_, nb.data (), count, kFlatRatio, sigma, buffers);
+        coherent[plane_of[u]] = q.flat && q.distance (xyz_ + 3 * u) <= q.tolerance;
+      }
+    }
+  }
+
+  std::size_t rescued = 0;
+#pragma omp parallel num_threads(threadCount (threads_)) reduction(+ : rescued)
+  {
+    std::vector<std::uint32_t> nb (width);
+#pragma omp for schedule(static)
+    for (long long b = 0; b < blocks; ++b)
+    {
+      const std::size_t begin = static_cast<std::size_t> (b) * NeighbourTable::kBlock;
+      NeighbourTable::Reader cursor (support_, begin);
+      for (std::size_t u = begin, end = std::min (m, begin + NeighbourTable::kBlock); u < end; ++u)
+      {
+        if (!(role[u] & kCandidate))
+        {
+          cursor.nextWhile ([] (std::uint32_t) { return false; });
+          continue;
+        }
+        const int count = cursor.next (nb.data ());
+        bool on_surface = coherent[plane_of[u]] != 0;
+        if (!on_surface)
+        {
+          // Creases and borders: the point's own neighbours span two faces (not flat), but it lies on the planes
+          // of the coherent ones on either side.
+          int coherent_neighbours = 0, containing = 0;
+          for (int j = 0; j < count; ++j)
+          {
+            const std::uint32_t i = plane_of[nb[j]];
+            if (!coherent[i])
+              continue;
+            ++coherent_neighbours;
+            containing += plane[i].distance (xyz_ + 3 * u) <= plane[i].tolerance;
+          }
+          on_surface = containing >= 3 && 3 * containing >= coherent_neighbours;
+        }
+        kept[u] = on_surface;
+        rescued += on_surface;
+      }
+    }
+  }
+  if (sparse_kept)
+    *sparse_kept = rescued;
+  return kept;
 }
 
 void KernelDensity::summarise ()

@@ -340,3 +340,70 @@ TEST (DensityOutlierFilter, DegenerateInputs)
     doubled->push_back ((*plane.cloud)[i]);
   EXPECT_GT (runFilter (doubled, f).size (), doubled->size () * 98 / 100);
 }
+
+// Issue 11, must-show 1: a sphere and a box sampled 20x more densely at one end than at the other (a linear ramp)
+// or facing a scanner (sparse at grazing angles and behind), no outliers. The paper's global xi removed about half
+// of the sparsest fifth; the local rule keeps it, and decides a clean, uniformly sampled surface by xi alone.
+TEST (DensityOutlierFilter, SparselyScannedRegionsSurvive)
+{
+  for (const Shape shape : {Shape::Sphere, Shape::Box})
+    for (const test::Sampling sampling : {test::Sampling::Ramp, test::Sampling::Scan})
+    {
+      auto o = options (shape, 0.003, 0.0);
+      o.sampling = sampling;
+      o.sampling_ratio = 20.0;
+      const auto s = test::sampleShape (o);
+      DensityOutlierFilter<pcl::PointXYZ> f;
+      const pcl::Indices kept = runFilter (s.cloud, f);
+      std::vector<char> is_kept (s.cloud->size (), 0);
+      for (const auto i : kept)
+        is_kept[i] = 1;
+      // The sparsest fifth of the surface points, by the density they were sampled with.
+      std::vector<double> density;
+      for (std::size_t i = 0; i < s.cloud->size (); ++i)
+      {
+        const Eigen::Vector3d p = s.true_point[i].cast<double> ();
+        density.push_back (s.surface_density (p, test::closestSurfaceNormal (shape, p)));
+      }
+      std::vector<double> sorted (density);
+      std::nth_element (sorted.begin (), sorted.begin () + sorted.size () / 5, sorted.end ());
+      const double fifth = sorted[sorted.size () / 5];
+      std::size_t sparse = 0, sparse_removed = 0;
+      for (std::size_t i = 0; i < s.cloud->size (); ++i)
+        if (density[i] <= fifth)
+        {
+          ++sparse;
+          sparse_removed += !is_kept[i];
+        }
+      const std::string what = std::string (test::shapeName (shape)) + (sampling == test::Sampling::Ramp ? " ramp" : " scan");
+      EXPECT_LE (score (s, o, kept).surface_removed, 0.01) << what;
+      // Measured, seed 7: 1.9-3.0 % of the sparsest fifth (where its density is near xi, at its dense edge: the
+      // sparse points among denser ones go as in the paper); with xi alone about half of it.
+      EXPECT_LE (static_cast<double> (sparse_removed) / sparse, 0.05) << what << ": " << sparse_removed << " of " << sparse;
+      EXPECT_GT (f.getNumberOfSparseSurfacePoints (), 0u) << what;
+    }
+
+  const auto o = options (Shape::Box, 0.005, 0.0);
+  DensityOutlierFilter<pcl::PointXYZ> f;
+  const pcl::Indices kept = runFilter (test::sampleShape (o).cloud, f);
+  EXPECT_EQ (f.getNumberOfSparseSurfacePoints (), 0u) << "a uniformly sampled surface is decided by xi alone";
+  std::size_t dense = 0;
+  for (const auto i : kept)
+    dense += f.getDensities ()[i] > f.getThreshold ();
+  EXPECT_EQ (dense, kept.size ());
+}
+
+// Outliers beside a sparsely scanned region are no denser than its points: they go because they are off the plane
+// of their neighbours. Box scanned with a 20x density ratio, 0.5 % noise, 5 % outliers; measured, seed 7: recall
+// beyond 3 noise deviations 0.9865, 1.08 % of the surface removed (xi alone: 14.5 %, seed 1).
+TEST (DensityOutlierFilter, OutliersBesideSparseRegionsGo)
+{
+  auto o = options (Shape::Box, 0.005, 0.05);
+  o.sampling = test::Sampling::Scan;
+  o.sampling_ratio = 20.0;
+  const auto s = test::sampleShape (o);
+  DensityOutlierFilter<pcl::PointXYZ> f;
+  const Score r = score (s, o, runFilter (s.cloud, f));
+  EXPECT_GE (r.recall, 0.97);
+  EXPECT_LE (r.surface_removed, 0.015);
+}

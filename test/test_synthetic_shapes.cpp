@@ -347,8 +347,8 @@ TEST(UnevenSampling, ScanIsDenseFacingTheScannerAndSparseAtGrazingAngles)
   EXPECT_NEAR(static_cast<double>(facing) / behind / (f / 0.02), 1.0, 0.1);
   EXPECT_NEAR(static_cast<double>(facing) / grazing / (f / g), 1.0, 0.1);
   EXPECT_NEAR(s.surface_density({0, 0, 1}, {0, 0, 1}) / s.surface_density({1, 0, 0}, {1, 0, 0}), 50.0, 1e-9);
-  // Either orientation of the normal gives the density.
-  EXPECT_EQ(s.surface_density({0, 0, 1}, {0, 0, 1}), s.surface_density({0, 0, 1}, {0, 0, -1}));
+  // The far side, turned away from the scanner (outward normal -z), is as sparse as the grazing parts.
+  EXPECT_NEAR(s.surface_density({0, 0, 1}, {0, 0, 1}) / s.surface_density({0, 0, -1}, {0, 0, -1}), 50.0, 1e-9);
 }
 
 TEST(UnevenSampling, UniformIgnoresTheRatio)

@@ -31,8 +31,9 @@ namespace bayesmesh {
   * (MLS 0.281 %).
   *
   * Input: any xyz cloud, already rid of its gross outliers (DensityOutlierFilter). Densities: setDensities()
-  * with the filter's, or computed here. Output: the shrunk points that survive the final density filter, with
-  * their PCA normals (unoriented); getRemovedIndices() lists the input points that did not.
+  * with the filter's, or computed here. Output: the shrunk points that survive the final density filter (the
+  * decision of DensityOutlierFilter, KernelDensity::keep, at the shrunk positions), with their PCA normals
+  * (unoriented); getRemovedIndices() lists the input points that did not.
   */
 template <typename PointInT, typename PointOutT = PointWeighted>
 class BayesianShrink : public pcl::CloudSurfaceProcessing<PointInT, PointOutT>

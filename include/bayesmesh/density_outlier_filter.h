@@ -13,7 +13,15 @@ namespace bayesmesh {
   * Every point gets the Gaussian kernel density (1) over its support set, the point itself and its k nearest
   * distinct neighbours (found once, in one kd-tree pass). The window width is chosen without a hand-picked
   * kernel size: sigma* minimises the density entropy (2) over a log-spaced scan refined by Brent's method.
-  * A point is kept when Ds > xi = ratio * mean Ds (ratio 0.4 by default).
+  * A point is kept when Ds > xi = ratio * mean Ds (ratio 0.4 by default), or when, sparser than that, it lies on
+  * a coherent surface (KernelDensity::keep: its neighbours flat beyond chance and the point on their plane, or on
+  * the planes of its coherent neighbours at creases).
+  *
+  * Where this departs from the paper. A global xi treats a sparsely sampled region like an outlier cloud, and
+  * range scans are 5-20x sparser at grazing angles and far from the scanner than facing it: on a sphere sampled
+  * 20x more densely at one pole than at the other, xi alone removed half the points of the sparsest fifth. A
+  * sparse point is therefore removed only when it is also off any surface its neighbours describe; outliers,
+  * scattered in a volume, are neither flat nor on the plane of the surface they sit beside.
   *
   * How "the mean density when the data is evenly distributed" is read: the plain mean of Ds over the
   * evaluated (finite, selected) points. The paper sets xi after shrinking, when the surface is thin; the mean
@@ -75,6 +83,8 @@ public:
   double getMeanDensity () const { return mean_density_; }
   double getThreshold () const { return ratio_ * mean_density_; }
   std::size_t getNumberOfNonFinite () const { return non_finite_; }
+  /** Distinct points of the last run sparser than xi but kept on a coherent surface. */
+  std::size_t getNumberOfSparseSurfacePoints () const { return sparse_kept_; }
 
   using pcl::FilterIndices<PointT>::filter;
 
@@ -93,6 +103,7 @@ private:
   double entropy_sigma_ = 0.0;
   double mean_density_ = 0.0;
   std::size_t non_finite_ = 0;
+  std::size_t sparse_kept_ = 0;
   std::vector<float> densities_;
   std::vector<EntropySample> curve_;
 };

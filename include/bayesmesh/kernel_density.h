@@ -97,6 +97,37 @@ public:
   };
   Decision decide (double user_sigma, double width_factor, bool per_distinct_point = false) const;
 
+  /** Which distinct points the filter keeps, given their densities (1) (\a distinct_densities, one a distinct
+    * point), their \a mean and the ratio of the paper's threshold xi = \a threshold_ratio x mean. A point denser
+    * than xi is kept, as in the paper. A sparser one is kept only where the sampling itself is sparse (its
+    * neighbours' mean density at most kSparseSurroundings x the mean), it is not isolated (its density above
+    * threshold_ratio x its neighbours' mean) and it lies on a coherent surface: so a sparsely scanned region
+    * (grazing angles, far from the scanner: 5-20x sparser) survives while sparse clouds off the surface go, and a
+    * sparse point among dense ones (a noise tail, an outlier beside the surface) goes as in the paper. Coherent:
+    * the plane of its k neighbours is flat beyond what points scattered in a volume give by chance (smallest
+    * covariance eigenvalue below kFlatRatio of the middle one; the plane itself fitted again without the
+    * neighbours beyond 3 robust deviations), no thicker than the kernel width \a sigma the densities were taken
+    * at (the sampling's own scale; a sheet of outliers along the outlier cloud's bounding box is thicker), and
+    * the point lies on it within 3 of its deviations; or, at creases and borders, it lies on the planes of at
+    * least a third of its coherent neighbours (and of 3 at least). Sets \a sparse_kept (if given) to the number
+    * of sparse distinct points kept. */
+  std::vector<std::uint8_t> keep (const std::vector<float> &distinct_densities, double sigma, double mean,
+                                  double threshold_ratio, std::size_t *sparse_kept = nullptr) const;
+
+  /** Where the neighbours' mean density is at most this share of the mean, the sampling there is sparse. A
+    * uniformly sampled surface's borders and corners lie above it: at 0.75 their stragglers were kept and the
+    * mesher then closed a small open fragment and filled a large hole with coarse triangles (its tests); on a
+    * sampling ramp the points at the edge of the sparse part, where the local density is 0.5-0.75 of the mean,
+    * still go by xi (about 2 % of the sparsest fifth). */
+  static constexpr double kSparseSurroundings = 0.5;
+
+  /** A plane of k nearest neighbours is flat when its smallest covariance eigenvalue is below this share of the
+    * middle one. Measured over 20,000 draws of 24 points uniform in a ball (what sparse outliers look like):
+    * 2 of 20,000 fell below 0.2 (the median is 0.67). A disk sampled at spacing s with Gaussian noise 0.3 s stays
+    * below 0.16 in 999 draws of 1,000, with noise 0.5 s below 0.2 in 4 of 5: a sparse region much noisier than
+    * its spacing is not told from outliers. */
+  static constexpr double kFlatRatio = 0.2;
+
 private:
   void summarise ();
   template <DistanceSum Sum>

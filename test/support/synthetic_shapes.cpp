@@ -383,7 +383,7 @@ SampledCloud sampleSurface(const SurfaceModel& model, const SampleOptions& o)
   const double scale = o.scale;
   out.surface_density = [=](const Eigen::Vector3d& p, const Eigen::Vector3d& nrm) {
     const Eigen::Vector3d q = p / scale;
-    return per_area * std::max(relative(q, nrm), relative(q, -nrm));
+    return per_area * relative(q, nrm);
   };
   return out;
 }

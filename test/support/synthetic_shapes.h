@@ -53,8 +53,9 @@ struct SampledCloud {
   pcl::PointCloud<pcl::PointXYZ>::Ptr cloud;
   std::vector<std::uint8_t> is_outlier;     // per point
   std::vector<Eigen::Vector3f> true_point;  // noise-free surface sample each point came from (outliers: the point)
-  // Surface samples per unit area the cloud was drawn with, at a true surface point p with unit normal n (either
-  // orientation): the local sampling density, whose 1 / sqrt is the local spacing.
+  // Surface samples per unit area the cloud was drawn with, at a true surface point p with unit normal n oriented
+  // as the surface's draw gives it (outward: a scan's far side is sparse, and the normal tells which side p is on):
+  // the local sampling density, whose 1 / sqrt is the local spacing.
   std::function<double(const Eigen::Vector3d& p, const Eigen::Vector3d& n)> surface_density;
 };
 

@@ -18,6 +18,7 @@ void bayesmesh::DensityOutlierFilter<PointT>::applyFilter (pcl::Indices &indices
   curve_.clear ();
   sigma_ = entropy_sigma_ = mean_density_ = 0.0;
   non_finite_ = 0;
+  sparse_kept_ = 0;
 
   // Only finite points take part; the kd-tree would otherwise search garbage (PCL issue #5531). When they are the
   // whole cloud in order (the usual case), origin (which maps them back) is not made (peak memory).
@@ -55,17 +56,31 @@ void bayesmesh::DensityOutlierFilter<PointT>::applyFilter (pcl::Indices &indices
   // The densities (1) depend on distances over sigma only: in the unit frame they are the same, and sigma
   // scales with the frame.
   const UnitFrame frame = toWorkingFrame (points);
-  KernelDensity::Decision decision =
-      KernelDensity (std::move (points), k_, threads_).decide (user_sigma_ / frame.scale, width_factor_);
+  std::vector<float> ds;
+  std::vector<std::uint8_t> keep;
+  {
+    const KernelDensity density (std::move (points), k_, threads_);
+    KernelDensity::Decision decision = density.decide (user_sigma_ / frame.scale, width_factor_, true);
+    sigma_ = decision.sigma * frame.scale;
+    entropy_sigma_ = decision.entropy_sigma * frame.scale;
+    mean_density_ = decision.mean;
+    curve_ = std::move (decision.curve);
+    // The paper's xi, except where the sampling itself is sparse (KernelDensity::keep).
+    const std::vector<std::uint8_t> kept =
+        density.keep (decision.densities, decision.sigma, mean_density_, ratio_, &sparse_kept_);
+    // Per input point, through its distinct point.
+    const auto &to_unique = density.pointToUnique ();
+    ds.resize (to_unique.size ());
+    keep.resize (to_unique.size ());
+    for (std::size_t j = 0; j < ds.size (); ++j)
+    {
+      ds[j] = decision.densities[to_unique[j]];
+      keep[j] = kept[to_unique[j]];
+    }
+  }
   releaseFreedMemory ();  // the neighbour lists and the merged points
-  sigma_ = decision.sigma * frame.scale;
-  entropy_sigma_ = decision.entropy_sigma * frame.scale;
-  mean_density_ = decision.mean;
-  curve_ = std::move (decision.curve);
   for (auto &sample : curve_)
     sample.sigma *= frame.scale;
-  const std::vector<float> &ds = decision.densities;
-  const double xi = ratio_ * mean_density_;
 
   densities_.assign (cloud.size (), std::numeric_limits<float>::quiet_NaN ());
   indices.reserve (ds.size ());  // no growth copies
@@ -73,8 +88,7 @@ void bayesmesh::DensityOutlierFilter<PointT>::applyFilter (pcl::Indices &indices
   {
     const pcl::index_t i = whole_cloud ? static_cast<pcl::index_t> (j) : origin[j];
     densities_[i] = ds[j];
-    const bool dense = ds[j] > xi;
-    if (dense != this->negative_)
+    if ((keep[j] != 0) != this->negative_)
       indices.push_back (i);
     else if (this->extract_removed_indices_)
       this->removed_indices_->push_back (i);
