@@ -127,7 +127,8 @@ int main (int argc, char **argv)
                                         "that + the mesher", "shrink"},
       {"-threads", "N", "OpenMP threads, 0 = all cores", "0"},
       {"-accuracy", "0|1", "synthetic input: also what the filters removed (surface points, outliers beyond 3 and 5 "
-                           "noise deviations) and the shrunk cloud's distance to the true surface (not timed; the sample is kept, so the memory figures are not the plain run's)", "0"},
+                           "noise deviations) and the shrunk cloud's distance to the true surface (not timed; the "
+                           "sample is kept, so the memory figures are not the plain run's)", "0"},
   };
   for (const auto &o : app::syntheticOptions ("1000000", "0.01", "0.1"))
     options.push_back (o);

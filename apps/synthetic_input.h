@@ -13,8 +13,9 @@ inline std::vector<Option> syntheticOptions (const std::string &n, const std::st
           {"-noise", "F", "synthetic Gaussian noise, fraction of the diagonal", noise},
           {"-outliers", "F", "synthetic uniform outliers, fraction of the points", outliers},
           {"-seed", "N", "synthetic sampling seed", "1"},
-          {"-sampling", "NAME", "synthetic sampling: uniform|ramp (linear along z)|scan (dense facing +z, sparse at "
-                                "grazing angles)", "uniform"},
+          {"-sampling", "NAME",
+           "synthetic sampling: uniform|ramp (linear along z)|scan (dense facing +z, sparse at grazing angles)",
+           "uniform"},
           {"-ratio", "R", "densest / sparsest sampling density of ramp and scan", "20"}};
 }
 
