@@ -8,6 +8,7 @@
 #include <synthetic_shapes.h>
 
 #include <pcl/common/io.h>
+#include <pcl/kdtree/kdtree_flann.h>
 
 #include <gtest/gtest.h>
 
@@ -114,6 +115,98 @@ TEST (BayesianShrink, DetachedOutliersGo)
   const auto out = pipeline (s.cloud, shrink);
   EXPECT_LE (accuracy (out, Shape::Torus).p99, 0.01);
   EXPECT_GT (out.size (), 0.9 * 0.8 * s.cloud->size ());
+}
+
+// Issue 11, must-show 2: the outliers beyond the noise band are gone after both filters (about a third of uniform
+// outliers fall within 3 noise deviations of the surface: surface samples to any filter). Measured, seed 21:
+// torus 1 % noise, 20 % outliers: beyond 3 deviations 0.9808, beyond 5 0.9997; box 1 % noise, 10 % outliers:
+// 0.9946, 0.9998.
+TEST (BayesianShrink, BothFiltersTakeTheFarOutliers)
+{
+  struct Case
+  {
+    Shape shape;
+    double outliers, beyond_3, beyond_5;
+  };
+  for (const Case &c : {Case {Shape::Torus, 0.20, 0.975, 0.998}, Case {Shape::Box, 0.10, 0.99, 0.998}})
+  {
+    const auto s = sample (c.shape, 0.01, c.outliers);
+    BayesianShrink<pcl::PointXYZ> shrink;
+    pcl::Indices survivors;
+    test::filterAndShrink (s.cloud, shrink, &survivors);
+    std::vector<char> kept (s.cloud->size (), 0);
+    for (const auto i : survivors)
+      kept[i] = 1;
+    const double deviation = 0.01 * test::diagonal (c.shape);
+    std::size_t far3 = 0, gone3 = 0, far5 = 0, gone5 = 0;
+    for (std::size_t i = 0; i < s.cloud->size (); ++i)
+    {
+      if (!s.is_outlier[i])
+        continue;
+      const double d = test::distanceToSurface (c.shape, (*s.cloud)[i].getVector3fMap ().cast<double> ());
+      if (d > 3.0 * deviation)
+      {
+        ++far3;
+        gone3 += !kept[i];
+      }
+      if (d > 5.0 * deviation)
+      {
+        ++far5;
+        gone5 += !kept[i];
+      }
+    }
+    ASSERT_GT (far5, 1000u);
+    EXPECT_GE (static_cast<double> (gone3) / far3, c.beyond_3) << test::shapeName (c.shape);
+    EXPECT_GE (static_cast<double> (gone5) / far5, c.beyond_5) << test::shapeName (c.shape);
+  }
+}
+
+// Issue 11, must-show 1 through both filters: a sphere sampled along a 20x ramp and a box scanned with a 20x
+// density ratio (0.3 % noise, no outliers) keep their sparse parts. Measured, seed 21: removed 1.64 % and 0.89 %,
+// true surface farther than 2 local spacings from the shrunk cloud 0.058 % and 0.146 % (worst 2.6 and 2.7
+// spacings); with the paper's global xi alone 6.6 % and 15.8 % removed, 12 % and 76 % far (worst 11 and 178).
+TEST (BayesianShrink, SparselySampledRegionsSurviveBothFilters)
+{
+  struct Case
+  {
+    Shape shape;
+    test::Sampling sampling;
+  };
+  for (const Case &c : {Case {Shape::Sphere, test::Sampling::Ramp}, Case {Shape::Box, test::Sampling::Scan}})
+  {
+    test::SampleOptions o;
+    o.shape = c.shape;
+    o.noise = 0.003;
+    o.num_points = 100000;
+    o.seed = 21;
+    o.sampling = c.sampling;
+    o.sampling_ratio = 20.0;
+    const auto s = test::sampleShape (o);
+    BayesianShrink<pcl::PointXYZ> shrink;
+    const auto out = pipeline (s.cloud, shrink);
+    const std::string what = test::shapeName (c.shape);
+    EXPECT_GE (out.size (), 0.975 * s.cloud->size ()) << what;
+    auto xyz = std::make_shared<Cloud> ();
+    pcl::copyPointCloud (out, *xyz);
+    pcl::KdTreeFLANN<pcl::PointXYZ> tree;
+    tree.setInputCloud (xyz);
+    const std::vector<Eigen::Vector3f> truth = test::sampleTrueSurface (c.shape, 20000, 3);
+    std::size_t far = 0;
+    double worst = 0.0;
+    pcl::Indices nearest;
+    std::vector<float> d2;
+    for (const auto &t : truth)
+    {
+      const Eigen::Vector3d p = t.cast<double> ();
+      const double spacing = 1.0 / std::sqrt (s.surface_density (p, test::closestSurfaceNormal (c.shape, p)));
+      ASSERT_EQ (tree.nearestKSearch (pcl::PointXYZ (t.x (), t.y (), t.z ()), 1, nearest, d2), 1);
+      const double in_spacings = std::sqrt (d2[0]) / spacing;
+      far += in_spacings > 2.0;
+      worst = std::max (worst, in_spacings);
+    }
+    EXPECT_LE (static_cast<double> (far) / truth.size (), 0.01) << what;
+    EXPECT_LE (worst, 4.0) << what;
+  }
 }
 
 TEST (BayesianShrink, ConvergesOnEveryShape)

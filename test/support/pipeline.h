@@ -9,9 +9,11 @@
 
 namespace bayesmesh::test {
 
+// \a survivors (if given): the input indices of the output points, in order.
 template <typename PointOutT>
 pcl::PointCloud<PointOutT> filterAndShrink (const pcl::PointCloud<pcl::PointXYZ>::ConstPtr &cloud,
-                                            BayesianShrink<pcl::PointXYZ, PointOutT> &shrink)
+                                            BayesianShrink<pcl::PointXYZ, PointOutT> &shrink,
+                                            pcl::Indices *survivors = nullptr)
 {
   DensityOutlierFilter<pcl::PointXYZ> filter;
   filter.setInputCloud (cloud);
@@ -26,6 +28,16 @@ pcl::PointCloud<PointOutT> filterAndShrink (const pcl::PointCloud<pcl::PointXYZ>
   shrink.setDensities (densities, filter.getSigma ());
   pcl::PointCloud<PointOutT> out;
   shrink.process (out);
+  if (survivors)
+  {
+    std::vector<char> removed (kept.size (), 0);
+    for (const auto j : shrink.getRemovedIndices ())
+      removed[j] = 1;
+    survivors->clear ();
+    for (std::size_t j = 0; j < kept.size (); ++j)
+      if (!removed[j])
+        survivors->push_back (kept[j]);
+  }
   return out;
 }
 
