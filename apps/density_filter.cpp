@@ -54,6 +54,8 @@ int main (int argc, char **argv)
                  filter.getEntropyOptimalSigma () * frame.scale, filter.getMeanDensity (), filter.getThreshold ());
     std::printf ("kept %zu, removed %zu of %zu points in %.3f s\n", cloud->size () - filter.getRemovedIndices ()->size (),
                  filter.getRemovedIndices ()->size (), cloud->size (), seconds);
+    std::printf ("kept below the threshold, where the sampling itself is sparse and on a coherent surface: %zu distinct "
+                 "points\n", filter.getNumberOfSparseSurfacePoints ());
     if (result.empty ())
       throw std::runtime_error ("no point left to write");
     savePoints (out, result, frame);

@@ -122,8 +122,8 @@ public:
   static constexpr double kSparseSurroundings = 0.5;
 
   /** A plane of k nearest neighbours is flat when its smallest covariance eigenvalue is below this share of the
-    * middle one. Measured over 20,000 draws of 24 points uniform in a ball (what sparse outliers look like): none
-    * fell below 0.19 (the median is 0.67). A disk sampled at spacing s with Gaussian noise 0.3 s stays below 0.16
+    * middle one. Measured over 20,000 draws of 24 points uniform in a ball (what sparse outliers look like): the
+    * smallest was 0.185 (the median 0.67). A disk sampled at spacing s with Gaussian noise 0.3 s stays below 0.16
     * in 999 draws of 1,000, with noise 0.5 s below 0.15 in half: a sparse region much noisier than its spacing is
     * not told from outliers. (At 0.2, which 2 of the 20,000 draws reached, more of such a region was kept, but
     * also more outliers: box scanned 50x sparser behind, 10 % outliers, recall beyond 5 noise deviations 0.973
