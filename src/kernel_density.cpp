@@ -195,8 +195,6 @@ LocalPlane fitLocalPlane (const float *xyz, const std::uint32_t *nb, int count, 
     if (inliers == count || inliers < 5)
       break;  // nothing to drop, or too few left to refit: the first plane
   }
-  if (inliers < 5)
-    inliers = count;
   plane.normal[0] = static_cast<float> (n.x ());
   plane.normal[1] = static_cast<float> (n.y ());
   plane.normal[2] = static_cast<float> (n.z ());
@@ -205,6 +203,36 @@ LocalPlane fitLocalPlane (const float *xyz, const std::uint32_t *nb, int count, 
   plane.tolerance = static_cast<float> (3.0 * std::sqrt (lambda[0]) + 0.1 * std::sqrt (lambda[1]));
   plane.flat = flat_shape && lambda[0] <= sigma * sigma;
   return plane;
+}
+
+// Calls visit (u, neighbours, count) for the rows u of \a table with select (u), block by block on \a threads
+// threads (a Reader starts at a block); the other rows are skipped without decoding.
+template <typename Select, typename Visit>
+void forEachSelectedRow (const NeighbourTable &table, int threads, Select &&select, Visit &&visit)
+{
+  const std::size_t m = table.size ();
+  const int width = std::max (1, table.width ());
+  const long long blocks = static_cast<long long> ((m + NeighbourTable::kBlock - 1) / NeighbourTable::kBlock);
+#pragma omp parallel num_threads(threadCount (threads))
+  {
+    std::vector<std::uint32_t> nb (width);
+#pragma omp for schedule(static)
+    for (long long b = 0; b < blocks; ++b)
+    {
+      const std::size_t begin = static_cast<std::size_t> (b) * NeighbourTable::kBlock;
+      NeighbourTable::Reader cursor (table, begin);
+      for (std::size_t u = begin, end = std::min (m, begin + NeighbourTable::kBlock); u < end; ++u)
+      {
+        if (!select (u))
+        {
+          cursor.nextWhile ([] (std::uint32_t) { return false; });
+          continue;
+        }
+        const int count = cursor.next (nb.data ());
+        visit (u, nb.data (), count);
+      }
+    }
+  }
 }
 
 }  // namespace
@@ -231,107 +259,61 @@ std::vector<std::uint8_t> KernelDensity::keep (const std::vector<float> &distinc
   // need a plane.
   constexpr std::uint8_t kCandidate = 1, kNeedsPlane = 2;
   std::vector<std::uint8_t> role (m, 0);
-  const int width = std::max (1, support_.width ());
-  std::size_t candidates = 0;
-  {
-    std::vector<std::uint32_t> nb (width);
-    NeighbourTable::Reader cursor (support_, 0);
-    for (std::size_t u = 0; u < m; ++u)
-    {
-      if (kept[u])
-      {
-        cursor.nextWhile ([] (std::uint32_t) { return false; });
-        continue;
-      }
-      const int count = cursor.next (nb.data ());
-      double around = 0.0;
-      for (int j = 0; j < count; ++j)
-        around += distinct_densities[nb[j]];
-      const bool sparse_surroundings = around <= kSparseSurroundings * mean * count;
-      const bool isolated = !(distinct_densities[u] * count > threshold_ratio * around);
-      if (count == 0 || !sparse_surroundings || isolated)
-        continue;
-      role[u] |= kCandidate | kNeedsPlane;
-      ++candidates;
-      for (int j = 0; j < count; ++j)
-        role[nb[j]] |= kNeedsPlane;
-    }
-  }
-  if (candidates == 0)
-    return kept;
+  // On one thread: a candidate marks its neighbours.
+  forEachSelectedRow (support_, 1, [&] (std::size_t u) { return !kept[u]; },
+                      [&] (std::size_t u, const std::uint32_t *nb, int count) {
+    double around = 0.0;
+    for (int j = 0; j < count; ++j)
+      around += distinct_densities[nb[j]];
+    const bool sparse_surroundings = around <= kSparseSurroundings * mean * count;
+    const bool isolated = !(distinct_densities[u] * count > threshold_ratio * around);
+    if (count == 0 || !sparse_surroundings || isolated)
+      return;
+    role[u] |= kCandidate | kNeedsPlane;
+    for (int j = 0; j < count; ++j)
+      role[nb[j]] |= kNeedsPlane;
+  });
 
   std::vector<std::uint32_t> plane_of (m, std::numeric_limits<std::uint32_t>::max ());
   std::uint32_t planes = 0;
   for (std::size_t u = 0; u < m; ++u)
     if (role[u] & kNeedsPlane)
       plane_of[u] = planes++;
+  if (planes == 0)
+    return kept;  // no candidate
   std::vector<LocalPlane> plane (planes);
   std::vector<std::uint8_t> coherent (planes, 0);  // the point lies on its own neighbours' flat plane
-  const long long blocks = static_cast<long long> ((m + NeighbourTable::kBlock - 1) / NeighbourTable::kBlock);
-#pragma omp parallel num_threads(threadCount (threads_))
-  {
-    std::vector<std::uint32_t> nb (width);
-    PlaneBuffers buffers;
-#pragma omp for schedule(static)
-    for (long long b = 0; b < blocks; ++b)
-    {
-      const std::size_t begin = static_cast<std::size_t> (b) * NeighbourTable::kBlock;
-      NeighbourTable::Reader cursor (support_, begin);
-      for (std::size_t u = begin, end = std::min (m, begin + NeighbourTable::kBlock); u < end; ++u)
-      {
-        if (!(role[u] & kNeedsPlane))
-        {
-          cursor.nextWhile ([] (std::uint32_t) { return false; });
-          continue;
-        }
-        const int count = cursor.next (nb.data ());
-        LocalPlane &q = plane[plane_of[u]];
-        q = fitLocalPlane (xyz_, nb.data (), count, kFlatRatio, sigma, buffers);
-        coherent[plane_of[u]] = q.flat && q.distance (xyz_ + 3 * u) <= q.tolerance;
-      }
-    }
-  }
+  forEachSelectedRow (support_, threads_, [&] (std::size_t u) { return (role[u] & kNeedsPlane) != 0; },
+                      [&] (std::size_t u, const std::uint32_t *nb, int count) {
+    thread_local PlaneBuffers buffers;
+    LocalPlane &q = plane[plane_of[u]];
+    q = fitLocalPlane (xyz_, nb, count, kFlatRatio, sigma, buffers);
+    coherent[plane_of[u]] = q.flat && q.distance (xyz_ + 3 * u) <= q.tolerance;
+  });
 
-  std::size_t rescued = 0;
-#pragma omp parallel num_threads(threadCount (threads_)) reduction(+ : rescued)
-  {
-    std::vector<std::uint32_t> nb (width);
-#pragma omp for schedule(static)
-    for (long long b = 0; b < blocks; ++b)
+  forEachSelectedRow (support_, threads_, [&] (std::size_t u) { return (role[u] & kCandidate) != 0; },
+                      [&] (std::size_t u, const std::uint32_t *nb, int count) {
+    bool on_surface = coherent[plane_of[u]] != 0;
+    if (!on_surface)
     {
-      const std::size_t begin = static_cast<std::size_t> (b) * NeighbourTable::kBlock;
-      NeighbourTable::Reader cursor (support_, begin);
-      for (std::size_t u = begin, end = std::min (m, begin + NeighbourTable::kBlock); u < end; ++u)
+      // Creases and borders: the point's own neighbours span two faces (not flat), but it lies on the planes of
+      // the coherent ones on either side.
+      int coherent_neighbours = 0, containing = 0;
+      for (int j = 0; j < count; ++j)
       {
-        if (!(role[u] & kCandidate))
-        {
-          cursor.nextWhile ([] (std::uint32_t) { return false; });
+        const std::uint32_t i = plane_of[nb[j]];
+        if (!coherent[i])
           continue;
-        }
-        const int count = cursor.next (nb.data ());
-        bool on_surface = coherent[plane_of[u]] != 0;
-        if (!on_surface)
-        {
-          // Creases and borders: the point's own neighbours span two faces (not flat), but it lies on the planes
-          // of the coherent ones on either side.
-          int coherent_neighbours = 0, containing = 0;
-          for (int j = 0; j < count; ++j)
-          {
-            const std::uint32_t i = plane_of[nb[j]];
-            if (!coherent[i])
-              continue;
-            ++coherent_neighbours;
-            containing += plane[i].distance (xyz_ + 3 * u) <= plane[i].tolerance;
-          }
-          on_surface = containing >= 3 && 3 * containing >= coherent_neighbours;
-        }
-        kept[u] = on_surface;
-        rescued += on_surface;
+        ++coherent_neighbours;
+        containing += plane[i].distance (xyz_ + 3 * u) <= plane[i].tolerance;
       }
+      on_surface = containing >= 3 && 3 * containing >= coherent_neighbours;
     }
-  }
+    kept[u] = on_surface;
+  });
   if (sparse_kept)
-    *sparse_kept = rescued;
+    for (std::size_t u = 0; u < m; ++u)
+      *sparse_kept += (role[u] & kCandidate) && kept[u];
   return kept;
 }
 
