@@ -9,6 +9,9 @@
 
 #include "synthetic_input.h"
 
+#include <matrix_shapes.h>
+#include <pcl_peers.h>
+
 #include <bayesmesh/neighbours.h>
 #include <pcl/common/io.h>
 #include <pcl/kdtree/kdtree_flann.h>
@@ -43,7 +46,7 @@ double nearestNeighbourPassSeconds (const pcl::PointCloud<pcl::PointXYZ> &cloud,
 struct Accuracy
 {
   const test::SampledCloud &sample;
-  test::Shape shape;
+  const test::GroundTruth &truth;
   double noise;  // Gaussian noise deviation, in the shape's units
 
   // Outliers farther than 3 and 5 noise deviations from the surface (the band below 3 cannot be told apart).
@@ -58,7 +61,7 @@ struct Accuracy
         surface_removed += removed[i];
         continue;
       }
-      const double d = test::distanceToSurface (shape, sample.cloud->points[i].getVector3fMap ().cast<double> ());
+      const double d = truth.distance (sample.cloud->points[i].getVector3fMap ().cast<double> ());
       if (d > 3.0 * noise)
       {
         ++far3;
@@ -77,34 +80,58 @@ struct Accuracy
                  far5);
   }
 
+  // A cloud's distance to the truth, fractions of the diagonal: RMS, 99th percentile, and the RMS of the points
+  // within 1 % of the diagonal of a sharp edge (0 without sharp edges).
+  struct Distances
+  {
+    double rms = 0.0, p99 = 0.0, edge_rms = 0.0;
+  };
+  template <typename CloudT>
+  Distances distances (const CloudT &cloud) const
+  {
+    const double diag = truth.diagonal ();
+    std::vector<double> d (cloud.size ());
+    double sum2 = 0.0, edge_sum2 = 0.0;
+    std::size_t edge_count = 0;
+    for (std::size_t i = 0; i < cloud.size (); ++i)
+    {
+      const Eigen::Vector3d p = cloud[i].getVector3fMap ().template cast<double> ();
+      d[i] = truth.distance (p);
+      sum2 += d[i] * d[i];
+      if (truth.distanceToSharpEdge (p) < 0.01 * diag)
+      {
+        edge_sum2 += d[i] * d[i];
+        ++edge_count;
+      }
+    }
+    Distances r;
+    if (d.empty ())
+      return r;
+    std::sort (d.begin (), d.end ());
+    r.rms = std::sqrt (sum2 / d.size ()) / diag;
+    r.p99 = d[static_cast<std::size_t> (0.99 * (d.size () - 1))] / diag;
+    r.edge_rms = edge_count ? std::sqrt (edge_sum2 / edge_count) / diag : 0.0;
+    return r;
+  }
+
   // The shrunk cloud's distance to the truth, and the share of the true surface farther than 2 local spacings
   // (1 / sqrt of the sampling density there) from it.
   void printShrunk (const pcl::PointCloud<PointWeighted> &shrunk) const
   {
-    const double diag = test::diagonal (shape);
-    std::vector<double> d (shrunk.size ());
-    double sum2 = 0.0;
-    for (std::size_t i = 0; i < shrunk.size (); ++i)
-    {
-      d[i] = test::distanceToSurface (shape, shrunk[i].getVector3fMap ().cast<double> ());
-      sum2 += d[i] * d[i];
-    }
-    std::sort (d.begin (), d.end ());
-    const double rms = d.empty () ? 0.0 : std::sqrt (sum2 / d.size ());
-    const double p99 = d.empty () ? 0.0 : d[static_cast<std::size_t> (0.99 * (d.size () - 1))];
+    const Distances d = distances (shrunk);
     pcl::PointCloud<pcl::PointXYZ>::Ptr xyz (new pcl::PointCloud<pcl::PointXYZ>);
     pcl::copyPointCloud (shrunk, *xyz);
     pcl::KdTreeFLANN<pcl::PointXYZ> tree;
     tree.setInputCloud (xyz);
-    const std::vector<Eigen::Vector3f> truth = test::sampleTrueSurface (shape, 50000, 7);
+    const std::vector<Eigen::Vector3f> samples = truth.samples (50000, 7);
     std::size_t far = 0;
     double worst = 0.0;
     pcl::Indices nearest (1);
     std::vector<float> d2 (1);
-    for (const auto &t : truth)
+    for (const auto &t : samples)
     {
       const Eigen::Vector3d p = t.cast<double> ();
-      const double spacing = 1.0 / std::sqrt (sample.surface_density (p, test::closestSurfaceNormal (shape, p)));
+      const double spacing = 1.0 / std::sqrt (sample.surface_density (p, truth.normal (p)));
       pcl::PointXYZ q (t.x (), t.y (), t.z ());
       if (tree.nearestKSearch (q, 1, nearest, d2) < 1)
         continue;
@@ -112,9 +139,9 @@ struct Accuracy
       worst = std::max (worst, in_spacings);
       far += in_spacings > 2.0;
     }
-    std::printf ("  accuracy of the shrunk cloud: RMS to the truth %.4f %% of the diagonal, p99 %.4f %%; true surface "
-                 "farther than 2 local spacings %.3f %% (worst %.2f spacings)\n", 100.0 * rms / diag,
-                 100.0 * p99 / diag, 100.0 * far / truth.size (), worst);
+    std::printf ("  accuracy of the shrunk cloud: RMS to the truth %.4f %% of the diagonal (within 1 %% of a sharp edge "
+                 "%.4f %%), p99 %.4f %%; true surface farther than 2 local spacings %.3f %% (worst %.2f spacings)\n",
+                 100.0 * d.rms, 100.0 * d.edge_rms, 100.0 * d.p99, 100.0 * far / samples.size (), worst);
   }
 };
 
@@ -129,9 +156,18 @@ int main (int argc, char **argv)
       {"-accuracy", "0|1", "synthetic input: also what the filters removed (surface points, outliers beyond 3 and 5 "
                            "noise deviations) and the shrunk cloud's distance to the true surface (not timed; the "
                            "sample is kept, so the memory figures are not the plain run's)", "0"},
+      {"-mls", "0|1", "with -accuracy: also PCL's MovingLeastSquares (order 2, radius 6 x the mean spacing) on the "
+                      "density filter's output, the shrink's input, and its distance to the truth", "0"},
+      {"-k", "K", "the shrink's neighbours, 0 = from the measured noise", "0"},
+      {"-fandisk", "PATH", "the fandisk mesh, for -shape fandisk", "test/data/fandisk.off"},
   };
-  for (const auto &o : app::syntheticOptions ("1000000", "0.01", "0.1"))
+  for (auto o : app::syntheticOptions ("1000000", "0.01", "0.1"))
+  {
+    if (o.name == "-shape")
+      o.help = "synthetic input when no file is given: sphere|box|cylinder|torus|plane, or a shape of "
+                      "bayesmesh_matrix: octahedron|fandisk|plate|uneven";
     options.push_back (o);
+  }
   return app::run ([&] {
     const app::Arguments args (argc, argv, options);
     if (args.help ())
@@ -152,15 +188,18 @@ int main (int argc, char **argv)
     std::string source;
     const bool accuracy = args.integer ("-accuracy", 0) != 0;
     test::SampledCloud sample;
+    test::MatrixShape shape;
     std::unique_ptr<Accuracy> check;
     if (args.positional ().empty ())
     {
-      const test::SampleOptions o = app::syntheticInput (args, 1e6, 0.01, 0.1);
-      sample = test::sampleShape (o);
+      const std::string name = args.text ("-shape", "box");
+      shape = test::matrixShape (name, args.text ("-fandisk", "test/data/fandisk.off"));
+      const test::SampleOptions o = app::syntheticInput (args, 1e6, 0.01, 0.1, false);
+      sample = shape.sample (o);
       cloud = sample.cloud;
-      source = std::string ("synthetic ") + test::shapeName (o.shape);
+      source = "synthetic " + name;
       if (accuracy)
-        check.reset (new Accuracy {sample, o.shape, o.noise * test::diagonal (o.shape)});
+        check.reset (new Accuracy {sample, *shape.truth, o.noise * shape.truth->diagonal ()});
       else
         sample = test::SampledCloud ();
     }
@@ -203,20 +242,32 @@ int main (int argc, char **argv)
       for (const auto i : first_kept)
         removed[i] = 0;
       check->printRemoved ("the density filter", removed);
+      if (args.integer ("-mls", 0) != 0)
+      {
+        app::Stopwatch watch;
+        const auto smoothed = test::movingLeastSquares (filtered.cloud, threads);
+        const double seconds = watch.seconds ();
+        const Accuracy::Distances d = check->distances (*smoothed);
+        std::printf ("  PCL MLS on the filtered cloud %.3f s (%.2f kNN): RMS to the truth %.4f %% of the diagonal "
+                     "(within 1 %% of a sharp edge %.4f %%), p99 %.4f %%\n", seconds, seconds / knn, 100.0 * d.rms,
+                     100.0 * d.edge_rms, 100.0 * d.p99);
+      }
     }
     if (stages != "filter")
     {
       app::Stopwatch watch;
       BayesianShrink<pcl::PointXYZ> shrink;
       shrink.setNumberOfThreads (threads);
+      shrink.setNeighbours (args.integer ("-k", 0));
       shrink.setDensities (std::move (filtered.densities), filtered.sigma);
       shrink.setInputCloud (filtered.cloud);
       auto shrunk = std::make_shared<pcl::PointCloud<PointWeighted>> ();
       pcl::PointCloud<PointWeighted> &result = *shrunk;
       shrink.process (result);
       const double shrink_seconds = watch.seconds ();
-      std::printf ("shrink           %.3f s (%.2f kNN): %d iterations (%s), final filter removed %zu, %zu points "
-                   "left\n", shrink_seconds, shrink_seconds / knn, shrink.getIterations (),
+      std::printf ("shrink           %.3f s (%.2f kNN): k %d ((noise / spacing)^2 %.3g), %d iterations (%s), final "
+                   "filter removed %zu, %zu points left\n", shrink_seconds, shrink_seconds / knn,
+                   shrink.getNeighboursUsed (), shrink.getNoiseOverSpacingSquared (), shrink.getIterations (),
                    shrink.hasConverged () ? "converged" : "NOT converged", shrink.getRemovedIndices ().size (),
                    result.size ());
       if (check)

@@ -78,6 +78,7 @@ int main (int argc, char **argv)
         {"-fandisk", "PATH", "the fandisk mesh", "test/data/fandisk.off"},
         {"-greedy", "0|1", "run PCL's SOR + MLS + greedy triangulation for the comparisons", "1"},
         {"-csv", "FILE", "also write every run as CSV", ""},
+        {"-k", "K", "the shrink's neighbours, 0 = from the measured noise", "0"},
         {"-threads", "N", "threads (0: all)", "0"}};
     const app::Arguments args (argc, argv, options);
     if (args.help ())
@@ -109,6 +110,7 @@ int main (int argc, char **argv)
     for (const auto &s : split (args.text ("-seeds", "1,2,3,4,5")))
       seeds.push_back (static_cast<int> (toNumber (s)));
     const int threads = args.integer ("-threads", 0);
+    const int neighbours = args.integer ("-k", 0);
     const bool greedy = args.integer ("-greedy", 1) != 0;
     const std::size_t n = static_cast<std::size_t> (args.number ("-n", 100000));
     std::ofstream csv;
@@ -143,6 +145,7 @@ int main (int argc, char **argv)
           const test::SampledCloud sampled = shape.sample (so);
           BayesianShrink<pcl::PointXYZ> shrink;
           shrink.setNumberOfThreads (threads);
+          shrink.setNeighbours (neighbours);
           auto shrunk = std::make_shared<pcl::PointCloud<PointWeighted>> (test::filterAndShrink (sampled.cloud, shrink));
           std::vector<double> offsets;
           for (const auto &p : *shrunk)

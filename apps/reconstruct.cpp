@@ -20,7 +20,8 @@ int main (int argc, char **argv)
        std::to_string (defaults.max_hole_edges)},
       {"-epsilon", "E", "shrink: ratio of the manifold term (10)", app::text (defaults.epsilon)},
       {"-iterations", "N", "shrink: iteration cap", std::to_string (defaults.max_iterations)},
-      {"-k", "K", "shrink: neighbours in its graph", std::to_string (defaults.shrink_neighbours)},
+      {"-k", "K", "shrink: neighbours in its graph, 0 = from the measured noise (48-128)",
+       std::to_string (defaults.shrink_neighbours)},
       {"-ratio", "R", "density filters: threshold, times the mean density", app::text (defaults.filter_ratio)},
       {"-save_stages", "DIR", "write each stage's cloud there as PCD (1_filter_kept, 1_filter_removed, "
                               "2_weights, 3_shrunk) for pcl_viewer", "none"},
@@ -71,8 +72,8 @@ int main (int argc, char **argv)
     p.threads = args.integer ("-threads", 0);
     if (!(p.tolerance > 0.0))
       throw std::runtime_error ("-tolerance must be positive");
-    if (p.max_iterations < 1 || p.shrink_neighbours < 3)
-      throw std::runtime_error ("-iterations must be at least 1 and -k at least 3");
+    if (p.max_iterations < 1 || (p.shrink_neighbours != 0 && p.shrink_neighbours < 3))
+      throw std::runtime_error ("-iterations must be at least 1 and -k 0 or at least 3");
     if (!(p.filter_ratio >= 0.0))
       throw std::runtime_error ("-ratio must not be negative");
 

@@ -13,7 +13,7 @@ int main (int argc, char **argv)
   const std::vector<app::Option> options = {
       {"-epsilon", "E", "ratio of the manifold term (10), 0.4-0.6", "0.5"},
       {"-iterations", "N", "iteration cap", "30"},
-      {"-k", "K", "neighbours in the graph SPT(p)", "48"},
+      {"-k", "K", "neighbours in the graph SPT(p), 0 = from the measured noise (48-128)", "0"},
       {"-filter", "0|1", "remove low-density outliers first", "1"},
       {"-threads", "N", "OpenMP threads, 0 = all cores", "0"},
   };
@@ -34,11 +34,11 @@ int main (int argc, char **argv)
     BayesianShrink<pcl::PointXYZ> shrink;
     shrink.setEpsilon (args.number ("-epsilon", 0.5));
     shrink.setMaxIterations (args.integer ("-iterations", 30));
-    shrink.setNeighbours (args.integer ("-k", 48));
+    shrink.setNeighbours (args.integer ("-k", 0));
     shrink.setNumberOfThreads (threads);
-    if (shrink.getEpsilon () <= 0.0 || shrink.getEpsilon () > 0.7 || shrink.getNeighbours () < 3 ||
+    if (shrink.getEpsilon () <= 0.0 || shrink.getEpsilon () > 0.7 || (shrink.getNeighbours () != 0 && shrink.getNeighbours () < 3) ||
         shrink.getMaxIterations () < 1)
-      throw std::runtime_error ("-epsilon must be in (0, 0.7], -k at least 3, -iterations at least 1");
+      throw std::runtime_error ("-epsilon must be in (0, 0.7], -k 0 or at least 3, -iterations at least 1");
 
     app::Stopwatch load_time;
     UnitFrame frame;  // the cloud is read into its unit frame; lengths are printed in the file's units
@@ -58,9 +58,9 @@ int main (int argc, char **argv)
     pcl::PointCloud<PointWeighted> result;
     shrink.setInputCloud (cloud);
     shrink.process (result);
-    std::printf ("shrink: %d iterations (%s), last largest move %.3g (%.3g sigma), final filter removed %zu, "
+    std::printf ("shrink: k %d, %d iterations (%s), last largest move %.3g (%.3g sigma), final filter removed %zu, "
                  "%zu points, %.3f s\n",
-                 shrink.getIterations (), shrink.hasConverged () ? "converged" : "NOT converged",
+                 shrink.getNeighboursUsed (), shrink.getIterations (), shrink.hasConverged () ? "converged" : "NOT converged",
                  shrink.getLastDisplacement () * frame.scale,
                  shrink.getLastDisplacement () / std::max (shrink.getSigma (), 1e-300),
                  shrink.getRemovedIndices ().size (), result.size (), shrink_time.seconds ());

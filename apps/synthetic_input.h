@@ -19,10 +19,13 @@ inline std::vector<Option> syntheticOptions (const std::string &n, const std::st
           {"-ratio", "R", "densest / sparsest sampling density of ramp and scan", "20"}};
 }
 
-inline test::SampleOptions syntheticInput (const Arguments &args, double n, double noise, double outliers)
+// parse_shape false: -shape is not read (the caller samples a shape of its own by that name).
+inline test::SampleOptions syntheticInput (const Arguments &args, double n, double noise, double outliers,
+                                           bool parse_shape = true)
 {
   test::SampleOptions o;
-  o.shape = test::shapeFromName (args.text ("-shape", "box"));
+  if (parse_shape)
+    o.shape = test::shapeFromName (args.text ("-shape", "box"));
   const double count = args.number ("-n", n);
   if (!(count >= 1.0 && count <= 1e9))
     throw std::runtime_error ("-n must be between 1 and 1e9");

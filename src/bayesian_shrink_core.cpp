@@ -15,6 +15,23 @@ namespace bayesmesh {
 
 namespace {
 
+// The graph's k when it is not given (ShrinkOptions::neighbours 0): at least 48 (the paper's neighbourhoods,
+// and what the accuracy on lightly noisy inputs was measured with), and kNeighboursPerNoise x
+// (noise deviation / spacing)^2 where the noise spans more of the sampling: a disk of that many points is
+// sqrt (20 / pi) = 2.5 noise deviations in radius. Narrower, the PCA frames (3) tilt with the noise and the
+// points slide along wrong normals; wider, the frames blend across creases. Measured (100,000 points, RMS
+// distance to the truth, % of the diagonal), torus 1 % noise 20 % outliers: k 48, 96, 192: 0.30, 0.16, 0.09;
+// fandisk 1 % noise: 128 0.22, 192 0.25, 223 0.26; 20 x the ratio against 38 x: torus 0.5 % 0.086 / 0.054, box
+// 1 % 0.167 / 0.178, fandisk 1 % 0.261 / 0.293. At most 128: the graph's memory and the updates'
+// time grow with k (2.3 x the shrink's time at 128 against 48). Rounded down to a step of kNeighbourSteps: a
+// widening by less than a third buys nothing measurable (fandisk, 0.5 % noise: k 53 against 48, RMS 0.110 against
+// 0.113 %) and costs time, and the mesher is not yet stable under such changes (issue 10: the same run's
+// mesh had an edge normal error of 24 against 16 degrees).
+constexpr int kNeighbourSteps[] = {48, 64, 96, 128};
+constexpr double kNeighboursPerNoise = 20.0;
+constexpr int kNoiseProbe = 96;              // the first measurement's neighbourhood
+constexpr std::size_t kNoiseSamples = 2000;  // points it is measured at
+
 // What the updates read of every neighbour, side by side: one cache line holds both.
 struct Frame
 {
@@ -129,6 +146,77 @@ void forEachRow (const NeighbourGraph &graph, int threads, Visit &&visit)
   }
 }
 
+// The noise across the surface relative to the sampling, (deviation / spacing)^2, as the median over a sample
+// of the points of the PCA of their k nearest: the smallest eigenvalue is the noise's variance (with the
+// curvature's), the other two the in-plane spread, which the noise (isotropic) enlarges by as much.
+double noiseOverSpacingSquared (const std::vector<float> &xyz, int k, int threads)
+{
+  const std::size_t m = xyz.size () / 3;
+  const std::size_t stride = std::max<std::size_t> (1, m / kNoiseSamples);
+  std::vector<float> queries;
+  for (std::size_t u = stride / 2; u < m; u += stride)
+    queries.insert (queries.end (), &xyz[3 * u], &xyz[3 * u] + 3);
+  std::vector<int> indices;
+  std::vector<float> sq_distances;
+  nearestTargets (xyz, queries, k, threads, indices, sq_distances);
+  const std::size_t samples = queries.size () / 3;
+  std::vector<double> ratio (samples, -1.0);
+#pragma omp parallel for schedule(static) num_threads(threadCount (threads))
+  for (std::ptrdiff_t q = 0; q < static_cast<std::ptrdiff_t> (samples); ++q)
+  {
+    const Eigen::Vector3d origin (queries[3 * q], queries[3 * q + 1], queries[3 * q + 2]);
+    Eigen::Vector3d sum = Eigen::Vector3d::Zero ();
+    Eigen::Matrix3d sum2 = Eigen::Matrix3d::Zero ();
+    int count = 0;
+    for (int j = 0; j < k; ++j)
+    {
+      const int i = indices[static_cast<std::size_t> (q) * k + j];
+      if (i < 0)
+        break;
+      const Eigen::Vector3d d = Eigen::Vector3d (xyz[3 * i], xyz[3 * i + 1], xyz[3 * i + 2]) - origin;
+      sum += d;
+      sum2 += d * d.transpose ();
+      ++count;
+    }
+    if (count < 8)
+      continue;
+    const Eigen::Matrix3d covariance = sum2 / count - (sum / count) * (sum / count).transpose ();
+    Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig;
+    eig.computeDirect (covariance, Eigen::EigenvaluesOnly);
+    const Eigen::Vector3d l = eig.eigenvalues ();
+    // A disk of radius R holds the count points on pi R^2 = 2 pi (l1 + l2 - 2 l0) of surface.
+    const double in_plane = l[1] + l[2] - 2.0 * l[0];
+    if (in_plane > 0.0)
+      ratio[q] = std::max (0.0, l[0]) * count / (2.0 * M_PI * in_plane);
+  }
+  ratio.erase (std::remove (ratio.begin (), ratio.end (), -1.0), ratio.end ());
+  if (ratio.empty ())
+    return 0.0;
+  std::nth_element (ratio.begin (), ratio.begin () + ratio.size () / 2, ratio.end ());
+  return ratio[ratio.size () / 2];
+}
+
+// k from the noise (see kNeighboursPerNoise), measured again with the chosen k when it exceeds the probe's:
+// in a neighbourhood narrower than the noise the smallest eigenvalue underestimates it.
+int neighboursForNoise (const std::vector<float> &xyz, int threads, double &noise_ratio)
+{
+  auto neighbours = [] (double ratio) {
+    int k = kNeighbourSteps[0];
+    for (const int step : kNeighbourSteps)
+      if (step <= kNeighboursPerNoise * ratio)
+        k = step;
+    return k;
+  };
+  noise_ratio = noiseOverSpacingSquared (xyz, kNoiseProbe, threads);
+  int k = neighbours (noise_ratio);
+  if (k > kNoiseProbe)
+  {
+    noise_ratio = noiseOverSpacingSquared (xyz, k, threads);
+    k = neighbours (noise_ratio);
+  }
+  return k;
+}
+
 }  // namespace
 
 void shrinkPoints (ShrinkState &state, const std::vector<float> &densities, double sigma, const ShrinkOptions &o)
@@ -140,7 +228,11 @@ void shrinkPoints (ShrinkState &state, const std::vector<float> &densities, doub
   UniquePoints unique = mergeDuplicates (std::move (state.points));
   releaseFreedMemory ();  // the input positions and the sort
   const std::size_t m = unique.size ();
-  const int k = std::max (1, o.neighbours);
+  state.noise_ratio = 0.0;
+  const int k = o.neighbours > 0 ? o.neighbours
+                : m >= 3       ? neighboursForNoise (unique.xyz, o.threads, state.noise_ratio)
+                               : kNeighbourSteps[0];
+  state.neighbours = k;
 
   using Clock = std::chrono::steady_clock;
   auto since = [] (Clock::time_point start) { return std::chrono::duration<double> (Clock::now () - start).count (); };
@@ -149,7 +241,7 @@ void shrinkPoints (ShrinkState &state, const std::vector<float> &densities, doub
 
   // The neighbour graph SPT(p) is found once, on the input: points move by about the noise, far less than a
   // neighbourhood, and a kd-tree per iteration would cost more than the iteration itself. Compact (about 1.4
-  // bytes a neighbour): with k = 48 it is the largest array of the stage.
+  // bytes a neighbour): with k >= 48 it is the largest array of the stage.
   NeighbourGraph graph = nearestNeighbourGraph (unique.xyz, k, o.threads);
   const int max_degree = std::max (1, graph.maxDegree ());
   releaseFreedMemory ();  // the kd-tree

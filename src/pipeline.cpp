@@ -154,12 +154,14 @@ TriangleMeshData Pipeline::reconstruct (const pcl::PointCloud<pcl::PointXYZ>::Co
   shrunk_ = std::make_shared<WeightedCloud> ();
   shrink.process (*shrunk_);
   report_.iterations = shrink.getIterations ();
+  report_.shrink_neighbours = shrink.getNeighboursUsed ();
   report_.converged = shrink.hasConverged ();
   report_.last_displacement = shrink.getLastDisplacement ();
   report_.shrunk_points = shrunk_->size ();
   report_.shrink_seconds = secondsSince (shrink_start);
   report (Stage::Shrink, 1.0,
           std::to_string (report_.iterations) + " iterations" + (report_.converged ? "" : " (NOT converged)") +
+              ", k " + std::to_string (report_.shrink_neighbours) +
               ", final filter removed " + std::to_string (clean->size () - shrunk_->size ()));
   if (shrunk_->size () < 3)
     throw std::runtime_error ("fewer than 3 points left after the final filter: nothing to mesh");

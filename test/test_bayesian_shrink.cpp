@@ -3,6 +3,7 @@
 #include <bayesmesh/density_outlier_filter.h>
 #include <bayesmesh/neighbours.h>
 
+#include <matrix_shapes.h>
 #include <pipeline.h>
 #include <pcl_peers.h>
 #include <synthetic_shapes.h>
@@ -71,7 +72,49 @@ Accuracy accuracy (const CloudT &cloud, Shape shape)
           d[d.size () * 99 / 100] / diag};
 }
 
+// RMS distance of a cloud to the truth, fraction of its diagonal.
+template <typename CloudT>
+double rmsToTruth (const CloudT &cloud, const test::GroundTruth &truth)
+{
+  double sum = 0.0;
+  for (const auto &p : cloud)
+    sum += std::pow (truth.distance (p.getVector3fMap ().template cast<double> ()), 2);
+  return std::sqrt (sum / std::max<std::size_t> (1, cloud.size ())) / truth.diagonal ();
+}
+
+// Issue 11, must-show 3: at 1 % and 2 % noise the shrunk cloud is nearer the truth than 0.8 x PCL's MLS on the
+// same (filtered) input. It needs the graph's k from the noise: with 48 neighbours the frames tilt with the noise
+// (seed 1: torus 1 % 0.30 % vs MLS 0.31 %, box 0.25 vs 0.25, fandisk 0.32 vs 0.34).
+void expectHeavyNoiseBeatsMovingLeastSquares (const std::string &name, double outliers)
+{
+  const test::MatrixShape shape = test::matrixShape (name, std::string (BAYESMESH_DATA_DIR) + "/fandisk.off");
+  for (const double noise : {0.01, 0.02})
+  {
+    test::SampleOptions o;
+    o.num_points = 100000;
+    o.noise = noise;
+    o.outlier_fraction = outliers;
+    o.seed = 21;
+    const test::SampledCloud s = shape.sample (o);
+    BayesianShrink<pcl::PointXYZ> shrink;
+    pcl::PointCloud<pcl::PointXYZ>::Ptr filtered;
+    const double ours = rmsToTruth (test::filterAndShrink (s.cloud, shrink, nullptr, &filtered), *shape.truth);
+    const double mls = rmsToTruth (*test::movingLeastSquares (filtered), *shape.truth);
+    std::printf ("%s, %.0f %% noise: RMS / diagonal ours %.4f %% (k %d), MLS %.4f %%\n", name.c_str (), 100 * noise,
+                 100 * ours, shrink.getNeighboursUsed (), 100 * mls);
+    EXPECT_LE (ours, 0.8 * mls) << name << " at noise " << noise;
+    EXPECT_GT (shrink.getNeighboursUsed (), 48) << "the noise spans several spacings: a wider graph";
+  }
+}
+
 }  // namespace
+
+TEST (BayesianShrink, HeavyNoiseTorusBeatsMovingLeastSquares) { expectHeavyNoiseBeatsMovingLeastSquares ("torus", 0.2); }
+TEST (BayesianShrink, HeavyNoiseBoxBeatsMovingLeastSquares) { expectHeavyNoiseBeatsMovingLeastSquares ("box", 0.1); }
+TEST (BayesianShrink, HeavyNoiseFandiskBeatsMovingLeastSquares)
+{
+  expectHeavyNoiseBeatsMovingLeastSquares ("fandisk", 0.1);
+}
 
 TEST (BayesianShrink, BoxBeatsMovingLeastSquaresAndKeepsEdges)
 {

@@ -13,7 +13,9 @@ namespace bayesmesh {
 /** \brief Moves every point to the most probable surface: the Bayesian shrinking iteration of paper sections
   * 3-4, then the density filter again for the detached outliers.
   *
-  * Each iteration, over a fixed graph of the k nearest neighbours (k = 48 by default, found once on the input):
+  * Each iteration, over a fixed graph of the k nearest neighbours (found once on the input; k by default from the
+  * noise: 48, or 20 x (noise deviation / spacing)^2 rounded down to 64, 96 or 128 where the noise spans several spacings, measured on
+  * the input by PCA at a sample of its points):
   * - recomputed during the full steps: every point's PCA normal and curvature penalty (3)-(4), and so its
   *   weight w = Ds * Cur (5), from the current positions: as the noise goes the neighbourhoods flatten and Cur
   *   rises. The densities Ds stay those of the input (the points move by about the noise, which barely
@@ -45,9 +47,13 @@ public:
   /** eps of (10), 0.4-0.6 (default 0.5: the curvature biases of the two terms cancel). */
   void setEpsilon (double epsilon) { options_.epsilon = epsilon; }
   double getEpsilon () const { return options_.epsilon; }
-  /** k of the neighbour graph (default 48). */
+  /** k of the neighbour graph; 0 (default): from the measured noise, 48-128. */
   void setNeighbours (int k) { options_.neighbours = k; }
   int getNeighbours () const { return options_.neighbours; }
+  /** k of the last run's graph: the one set, or the one chosen from the noise. */
+  int getNeighboursUsed () const { return neighbours_used_; }
+  /** The last run's measured (noise deviation / spacing)^2 (0 when k was set). */
+  double getNoiseOverSpacingSquared () const { return noise_ratio_; }
   void setMaxIterations (int iterations) { options_.max_iterations = iterations; }
   int getMaxIterations () const { return options_.max_iterations; }
   /** Iterations at full step length before the cooling (default 4). */
@@ -88,6 +94,8 @@ private:
   std::vector<float> densities_;
   double sigma_ = 0.0;
   int iterations_ = 0;
+  int neighbours_used_ = 0;
+  double noise_ratio_ = 0.0;
   double last_displacement_ = 0.0;
   bool converged_ = false;
   pcl::Indices removed_;

@@ -21,7 +21,7 @@ struct PipelineParameters
   double filter_ratio = 0.4;     // outlier threshold, times the mean density (paper 2.2)
   double filter_sigma = 0.0;     // window width of the first filter; 0: the entropy minimiser's (2.1)
   double epsilon = 0.5;          // (10)
-  int shrink_neighbours = 48;    // k of the shrink's neighbour graph
+  int shrink_neighbours = 0;     // k of the shrink's neighbour graph; 0: from the measured noise (48-128)
   int max_iterations = 30;       // of the shrink
   bool final_filter = true;      // the density filter again after the shrink (paper 4)
   double tolerance = 0.002;      // mesh error tolerance, times the bounding-box diagonal
@@ -35,6 +35,7 @@ struct PipelineReport
   std::size_t input_points = 0, filtered_points = 0, shrunk_points = 0;
   double sigma = 0.0;                  // the first filter's window width
   int iterations = 0;                  // of the shrink
+  int shrink_neighbours = 0;           // k of its graph (given, or from the measured noise)
   bool converged = false;
   double last_displacement = 0.0;      // the shrink's last largest move
   std::size_t spheres = 0, holes_filled = 0;

@@ -9,11 +9,13 @@
 
 namespace bayesmesh::test {
 
-// \a survivors (if given): the input indices of the output points, in order.
+// \a survivors (if given): the input indices of the output points, in order; \a filtered (if given): the
+// density filter's output, the shrink's input.
 template <typename PointOutT>
 pcl::PointCloud<PointOutT> filterAndShrink (const pcl::PointCloud<pcl::PointXYZ>::ConstPtr &cloud,
                                             BayesianShrink<pcl::PointXYZ, PointOutT> &shrink,
-                                            pcl::Indices *survivors = nullptr)
+                                            pcl::Indices *survivors = nullptr,
+                                            pcl::PointCloud<pcl::PointXYZ>::Ptr *filtered = nullptr)
 {
   DensityOutlierFilter<pcl::PointXYZ> filter;
   filter.setInputCloud (cloud);
@@ -28,6 +30,8 @@ pcl::PointCloud<PointOutT> filterAndShrink (const pcl::PointCloud<pcl::PointXYZ>
   shrink.setDensities (densities, filter.getSigma ());
   pcl::PointCloud<PointOutT> out;
   shrink.process (out);
+  if (filtered)
+    *filtered = clean;
   if (survivors)
   {
     std::vector<char> removed (kept.size (), 0);

@@ -37,6 +37,8 @@ void bayesmesh::BayesianShrink<PointInT, PointOutT>::performProcessing (pcl::Poi
   const auto &cloud = *this->input_;
   const pcl::Indices &selected = *this->indices_;
   iterations_ = 0;
+  neighbours_used_ = 0;
+  noise_ratio_ = 0.0;
   last_displacement_ = 0.0;
   converged_ = false;
   removed_.clear ();
@@ -99,6 +101,8 @@ void bayesmesh::BayesianShrink<PointInT, PointOutT>::performProcessing (pcl::Poi
   timings_.frames = state.frames_seconds;
   timings_.updates = state.updates_seconds;
   iterations_ = state.iterations;
+  neighbours_used_ = state.neighbours;
+  noise_ratio_ = state.noise_ratio;
   last_displacement_ = state.last_displacement * frame.scale;
   converged_ = state.converged;
 
