@@ -16,16 +16,16 @@ namespace bayesmesh {
 namespace {
 
 // The graph's k when it is not given (ShrinkOptions::neighbours 0): at least 48 (the paper's neighbourhoods,
-// and what the accuracy on lightly noisy inputs was measured with), and kNeighboursPerNoise x
-// (noise deviation / spacing)^2 where the noise spans more of the sampling: a disk of that many points is
-// sqrt (20 / pi) = 2.5 noise deviations in radius. Narrower, the PCA frames (3) tilt with the noise and the
-// points slide along wrong normals; wider, the frames blend across creases. Measured (100,000 points, RMS
-// distance to the truth, % of the diagonal), torus 1 % noise 20 % outliers: k 48, 96, 192: 0.30, 0.16, 0.09;
-// fandisk 1 % noise: 128 0.22, 192 0.25, 223 0.26; 20 x the ratio against 38 x: torus 0.5 % 0.086 / 0.054, box
-// 1 % 0.167 / 0.178, fandisk 1 % 0.261 / 0.293. At most 128: the graph's memory and the updates'
-// time grow with k (2.3 x the shrink's time at 128 against 48). Rounded down to a step of kNeighbourSteps: a
-// widening by less than a third buys nothing measurable (fandisk, 0.5 % noise: k 53 against 48, RMS 0.110 against
-// 0.113 %) and costs time, and the mesher is not yet stable under such changes (issue 10: the same run's
+// and what the accuracy on lightly noisy inputs was measured with), and kNeighboursPerNoise x (noise deviation /
+// spacing)^2 where the noise spans more of the sampling: a disk of that many points is sqrt (20 / pi) = 2.5
+// noise deviations in radius. Narrower, the PCA frames (3) tilt with the noise and the points slide along
+// wrong normals; wider, the frames blend across creases. Measured (100,000 points, RMS distance to the truth,
+// % of the diagonal), torus 1 % noise 20 % outliers: k 48, 96, 192: 0.30, 0.16, 0.09; fandisk 1 % noise: 128
+// 0.22, 192 0.25, 223 0.26; 20 x the ratio against 38 x: torus 0.5 % 0.086 / 0.054, box 1 % 0.167 / 0.178,
+// fandisk 1 % 0.261 / 0.293. At most 128: the graph's memory and the time grow with k (the shrink takes about
+// twice as long at 128 as at 48; its peak, 1M points: 308 against 174 bytes a point). Rounded down to a step:
+// a widening by less than a third buys nothing measurable (fandisk, 0.5 % noise: k 53 against 48, RMS 0.110
+// against 0.113 %) and costs time, and the mesher is not yet stable under such changes (issue 10: that run's
 // mesh had an edge normal error of 24 against 16 degrees).
 constexpr int kNeighbourSteps[] = {48, 64, 96, 128};
 constexpr double kNeighboursPerNoise = 20.0;
@@ -228,16 +228,15 @@ void shrinkPoints (ShrinkState &state, const std::vector<float> &densities, doub
   UniquePoints unique = mergeDuplicates (std::move (state.points));
   releaseFreedMemory ();  // the input positions and the sort
   const std::size_t m = unique.size ();
+  using Clock = std::chrono::steady_clock;
+  auto since = [] (Clock::time_point start) { return std::chrono::duration<double> (Clock::now () - start).count (); };
+  auto start = Clock::now ();
+  state.graph_seconds = state.frames_seconds = state.updates_seconds = 0.0;
   state.noise_ratio = 0.0;
   const int k = o.neighbours > 0 ? o.neighbours
                 : m >= 3       ? neighboursForNoise (unique.xyz, o.threads, state.noise_ratio)
                                : kNeighbourSteps[0];
   state.neighbours = k;
-
-  using Clock = std::chrono::steady_clock;
-  auto since = [] (Clock::time_point start) { return std::chrono::duration<double> (Clock::now () - start).count (); };
-  auto start = Clock::now ();
-  state.graph_seconds = state.frames_seconds = state.updates_seconds = 0.0;
 
   // The neighbour graph SPT(p) is found once, on the input: points move by about the noise, far less than a
   // neighbourhood, and a kd-tree per iteration would cost more than the iteration itself. Compact (about 1.4
@@ -406,11 +405,15 @@ void shrinkPoints (ShrinkState &state, const std::vector<float> &densities, doub
           for (int j = 0; j < count; ++j)
             row[j] = {(x[nb[j]] - x[u]).squaredNorm (), nb[j]};
           // The rows were sorted at the input positions and the points moved by about the noise: nearly sorted,
-          // so insertion sort is quicker than a partial sort (the pairs are distinct: the same order either way).
-          for (int j = 1; j < count; ++j)
-            for (int i = j; i > 0 && row[i] < row[i - 1]; --i)
-              std::swap (row[i], row[i - 1]);
+          // so insertion sort is quicker than a partial sort for the 48 of light noise; the long rows of heavy
+          // noise are far from sorted, and there it costs k^2 (the pairs are distinct: the same order either way).
           const int keep = std::min (count, support);
+          if (count <= 2 * kNeighbourSteps[0])
+            for (int j = 1; j < count; ++j)
+              for (int i = j; i > 0 && row[i] < row[i - 1]; --i)
+                std::swap (row[i], row[i - 1]);
+          else
+            std::partial_sort (row.begin (), row.begin () + keep, row.begin () + count);
           for (int j = 0; j < keep; ++j)
             kept[j] = row[j].second;
           nearest.setRow (u, kept.data (), keep);
