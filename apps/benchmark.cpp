@@ -14,7 +14,6 @@
 
 #include <bayesmesh/neighbours.h>
 #include <pcl/common/io.h>
-#include <pcl/kdtree/kdtree_flann.h>
 
 #include <algorithm>
 #include <cmath>
@@ -121,27 +120,10 @@ struct Accuracy
     const Distances d = distances (shrunk);
     pcl::PointCloud<pcl::PointXYZ>::Ptr xyz (new pcl::PointCloud<pcl::PointXYZ>);
     pcl::copyPointCloud (shrunk, *xyz);
-    pcl::KdTreeFLANN<pcl::PointXYZ> tree;
-    tree.setInputCloud (xyz);
-    const std::vector<Eigen::Vector3f> samples = truth.samples (50000, 7);
-    std::size_t far = 0;
-    double worst = 0.0;
-    pcl::Indices nearest (1);
-    std::vector<float> d2 (1);
-    for (const auto &t : samples)
-    {
-      const Eigen::Vector3d p = t.cast<double> ();
-      const double spacing = 1.0 / std::sqrt (sample.surface_density (p, truth.normal (p)));
-      pcl::PointXYZ q (t.x (), t.y (), t.z ());
-      if (tree.nearestKSearch (q, 1, nearest, d2) < 1)
-        continue;
-      const double in_spacings = std::sqrt (d2[0]) / spacing;
-      worst = std::max (worst, in_spacings);
-      far += in_spacings > 2.0;
-    }
+    const test::Coverage coverage = test::surfaceCoverage (truth, sample, xyz, 50000, 7);
     std::printf ("  accuracy of the shrunk cloud: RMS to the truth %.4f %% of the diagonal (within 1 %% of a sharp edge "
                  "%.4f %%), p99 %.4f %%; true surface farther than 2 local spacings %.3f %% (worst %.2f spacings)\n",
-                 100.0 * d.rms, 100.0 * d.edge_rms, 100.0 * d.p99, 100.0 * far / samples.size (), worst);
+                 100.0 * d.rms, 100.0 * d.edge_rms, 100.0 * d.p99, 100.0 * coverage.far_share, coverage.worst);
   }
 };
 

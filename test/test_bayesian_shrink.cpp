@@ -9,7 +9,6 @@
 #include <synthetic_shapes.h>
 
 #include <pcl/common/io.h>
-#include <pcl/kdtree/kdtree_flann.h>
 
 #include <gtest/gtest.h>
 
@@ -231,24 +230,9 @@ TEST (BayesianShrink, SparselySampledRegionsSurviveBothFilters)
     EXPECT_GE (out.size (), 0.975 * s.cloud->size ()) << what;
     auto xyz = std::make_shared<Cloud> ();
     pcl::copyPointCloud (out, *xyz);
-    pcl::KdTreeFLANN<pcl::PointXYZ> tree;
-    tree.setInputCloud (xyz);
-    const std::vector<Eigen::Vector3f> truth = test::sampleTrueSurface (c.shape, 20000, 3);
-    std::size_t far = 0;
-    double worst = 0.0;
-    pcl::Indices nearest;
-    std::vector<float> d2;
-    for (const auto &t : truth)
-    {
-      const Eigen::Vector3d p = t.cast<double> ();
-      const double spacing = 1.0 / std::sqrt (s.surface_density (p, test::closestSurfaceNormal (c.shape, p)));
-      ASSERT_EQ (tree.nearestKSearch (pcl::PointXYZ (t.x (), t.y (), t.z ()), 1, nearest, d2), 1);
-      const double in_spacings = std::sqrt (d2[0]) / spacing;
-      far += in_spacings > 2.0;
-      worst = std::max (worst, in_spacings);
-    }
-    EXPECT_LE (static_cast<double> (far) / truth.size (), 0.01) << what;
-    EXPECT_LE (worst, 4.0) << what;
+    const test::Coverage coverage = test::surfaceCoverage (*test::syntheticTruth (c.shape), s, xyz, 20000, 3);
+    EXPECT_LE (coverage.far_share, 0.01) << what;
+    EXPECT_LE (coverage.worst, 4.0) << what;
   }
 }
 

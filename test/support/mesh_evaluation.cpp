@@ -260,6 +260,26 @@ std::unique_ptr<GroundTruth> meshTruth(std::vector<Eigen::Vector3f> vertices, Tr
   return std::make_unique<MeshTruth>(std::move(vertices), std::move(triangles), sharp_angle_deg);
 }
 
+Coverage surfaceCoverage(const GroundTruth& truth, const SampledCloud& sample, const pcl::PointCloud<pcl::PointXYZ>::ConstPtr& cloud,
+                         std::size_t samples, std::uint64_t seed)
+{
+  Coverage c;
+  if (cloud->empty()) return {1.0, kInf};
+  pcl::KdTreeFLANN<pcl::PointXYZ> tree;
+  tree.setInputCloud(cloud);
+  const std::vector<Eigen::Vector3f> points = truth.samples(samples, seed);
+  std::size_t far = 0;
+  for (const auto& t : points) {
+    const Eigen::Vector3d p = t.cast<double>();
+    const double spacing = 1.0 / std::sqrt(sample.surface_density(p, truth.normal(p)));
+    const double in_spacings = nearestDistance(tree, p) / spacing;
+    c.worst = std::max(c.worst, in_spacings);
+    far += in_spacings > 2.0;
+  }
+  c.far_share = points.empty() ? 0.0 : static_cast<double>(far) / points.size();
+  return c;
+}
+
 MeshAccuracy evaluateMesh(const GroundTruth& truth, const std::vector<Eigen::Vector3f>& vertices,
                           const Triangles& triangles, const EvaluationOptions& options)
 {

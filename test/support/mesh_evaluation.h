@@ -85,4 +85,14 @@ struct MeshAccuracy {
 MeshAccuracy evaluateMesh(const GroundTruth& truth, const std::vector<Eigen::Vector3f>& vertices,
                           const Triangles& triangles, const EvaluationOptions& options = {});
 
+// How much of the true surface a cloud (say, the shrunk one) leaves uncovered, in local spacings (1 / sqrt of
+// the sampling density the sample was drawn with there): the share of \a samples truth samples (seed \a seed)
+// farther than 2 of them from the cloud's nearest point, and the farthest, in spacings.
+struct Coverage {
+  double far_share = 0;
+  double worst = 0;
+};
+Coverage surfaceCoverage(const GroundTruth& truth, const SampledCloud& sample, const pcl::PointCloud<pcl::PointXYZ>::ConstPtr& cloud,
+                         std::size_t samples, std::uint64_t seed);
+
 }  // namespace bayesmesh::test
