@@ -247,9 +247,10 @@ int main (int argc, char **argv)
       pcl::PointCloud<PointWeighted> &result = *shrunk;
       shrink.process (result);
       const double shrink_seconds = watch.seconds ();
-      std::printf ("shrink           %.3f s (%.2f kNN): k %d ((noise / spacing)^2 %.3g), %d iterations (%s), final "
-                   "filter removed %zu, %zu points left\n", shrink_seconds, shrink_seconds / knn,
-                   shrink.getNeighboursUsed (), shrink.getNoiseOverSpacingSquared (), shrink.getIterations (),
+      std::printf ("shrink           %.3f s (%.2f kNN): k %d (rows %d; (noise / spacing)^2 %.3g), %d iterations (%s), "
+                   "final filter removed %zu, %zu points left\n", shrink_seconds, shrink_seconds / knn,
+                   shrink.getNeighboursUsed (), shrink.getRowNeighbours (), shrink.getNoiseOverSpacingSquared (),
+                   shrink.getIterations (),
                    shrink.hasConverged () ? "converged" : "NOT converged", shrink.getRemovedIndices ().size (),
                    result.size ());
       if (check)

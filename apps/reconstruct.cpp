@@ -20,7 +20,7 @@ int main (int argc, char **argv)
        std::to_string (defaults.max_hole_edges)},
       {"-epsilon", "E", "shrink: ratio of the manifold term (10)", app::text (defaults.epsilon)},
       {"-iterations", "N", "shrink: iteration cap", std::to_string (defaults.max_iterations)},
-      {"-k", "K", "shrink: neighbours in its graph, 0 = from the measured noise (48-128)",
+      {"-k", "K", "shrink: neighbours in its graph, 0 = from the measured noise",
        std::to_string (defaults.shrink_neighbours)},
       {"-ratio", "R", "density filters: threshold, times the mean density", app::text (defaults.filter_ratio)},
       {"-save_stages", "DIR", "write each stage's cloud there as PCD (1_filter_kept, 1_filter_removed, "

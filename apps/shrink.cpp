@@ -13,7 +13,7 @@ int main (int argc, char **argv)
   const std::vector<app::Option> options = {
       {"-epsilon", "E", "ratio of the manifold term (10), 0.4-0.6", "0.5"},
       {"-iterations", "N", "iteration cap", "30"},
-      {"-k", "K", "neighbours in the graph SPT(p), 0 = from the measured noise (48-128)", "0"},
+      {"-k", "K", "neighbours in the graph SPT(p), 0 = from the measured noise", "0"},
       {"-filter", "0|1", "remove low-density outliers first", "1"},
       {"-threads", "N", "OpenMP threads, 0 = all cores", "0"},
   };

@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <iterator>
 #include <limits>
 #include <utility>
 
@@ -27,10 +28,21 @@ namespace {
 // a widening by less than a third buys nothing measurable (fandisk, 0.5 % noise: k 53 against 48, RMS 0.110
 // against 0.113 %) and costs time, and the mesher is not yet stable under such changes (issue 10: that run's
 // mesh had an edge normal error of 24 against 16 degrees).
+// Where the noise asks for more than twice the widest step, the rows hold 128 neighbours drawn from a thinned
+// subset of the points (every point still moves; the subset's points are the ones whose planes the others see):
+// a neighbourhood as wide, at the cost of 128 (less memory than a full row of the same width, but more than one
+// of 128 nearest: the subset's entries compress worse). At most kWidestNeighbourhood: wider, the frames blend
+// across creases. Measured (RMS distance to the truth, % of the diagonal): box, 1,000,000 points, 1 % noise (7
+// spacings, 947 asked for): 0.136 % at 512 and 0.134 % at 947, 2.0 % of the surface removed by both filters,
+// against 0.49 % and 7.1 % with the 128 nearest (MLS 0.59 %); 100,000 points, 2 % noise, at 512 / all it asked
+// for / the 128 nearest: fandisk 0.598 / 0.909 (1,200) / 0.770, torus 0.255 / 0.267 (961) / 0.692, box 0.407
+// (471) / 0.487; rows of 48 from a subset lost against the 128 nearest at 1 % noise (box 0.204 against 0.173,
+// fandisk 0.282 against 0.225), and so did a subset at 1 % (fandisk, 216 asked for: 0.265).
 constexpr int kNeighbourSteps[] = {48, 64, 96, 128};
 constexpr double kNeighboursPerNoise = 20.0;
-constexpr int kNoiseProbe = 96;              // the first measurement's neighbourhood
-constexpr std::size_t kNoiseSamples = 2000;  // points it is measured at
+constexpr double kWidestNeighbourhood = 512.0;  // the subset at least 1 / 4 of the points
+constexpr int kNoiseProbe = 96;                  // the first measurement's neighbourhood
+constexpr std::size_t kNoiseSamples = 2000;      // points it is measured at
 
 // What the updates read of every neighbour, side by side: one cache line holds both.
 struct Frame
@@ -123,9 +135,9 @@ float medianOf (std::size_t size, Value &&value)
 }
 
 // Visits every row of \a graph on \a threads threads, group by group (a cursor decodes a group's rows in order):
-// visit (u, neighbours, count).
+// visit (u, neighbours, count). A thinned graph's entries are positions in \a subset, mapped to points here.
 template <typename Visit>
-void forEachRow (const NeighbourGraph &graph, int threads, Visit &&visit)
+void forEachRow (const NeighbourGraph &graph, const std::vector<std::uint32_t> &subset, int threads, Visit &&visit)
 {
   const std::size_t m = graph.size ();
   const long long groups = static_cast<long long> ((m + NeighbourGraph::kGroup - 1) / NeighbourGraph::kGroup);
@@ -140,6 +152,9 @@ void forEachRow (const NeighbourGraph &graph, int threads, Visit &&visit)
       for (std::size_t u = begin, end = std::min (m, begin + NeighbourGraph::kGroup); u < end; ++u)
       {
         const int count = cursor.next (nb.data ());
+        if (!subset.empty ())
+          for (int j = 0; j < count; ++j)
+            nb[j] = subset[nb[j]];
         visit (u, nb.data (), count);
       }
     }
@@ -196,25 +211,48 @@ double noiseOverSpacingSquared (const std::vector<float> &xyz, int k, int thread
   return ratio[ratio.size () / 2];
 }
 
-// k from the noise (see kNeighboursPerNoise), measured again with the chosen k when it exceeds the probe's:
-// in a neighbourhood narrower than the noise the smallest eigenvalue underestimates it.
-int neighboursForNoise (const std::vector<float> &xyz, int threads, double &noise_ratio)
+// The neighbourhood the noise asks for (see kNeighboursPerNoise), in points: measured again, twice at most, in
+// the neighbourhood it asked for when that is wider than the one measured in (narrower than the noise, the
+// smallest eigenvalue underestimates it).
+double neighbourhoodForNoise (const std::vector<float> &xyz, int threads, double &noise_ratio)
 {
-  auto neighbours = [] (double ratio) {
-    int k = kNeighbourSteps[0];
-    for (const int step : kNeighbourSteps)
-      if (step <= kNeighboursPerNoise * ratio)
-        k = step;
-    return k;
-  };
-  noise_ratio = noiseOverSpacingSquared (xyz, kNoiseProbe, threads);
-  int k = neighbours (noise_ratio);
-  if (k > kNoiseProbe)
+  auto wanted = [] (double ratio) { return std::min (kNeighboursPerNoise * ratio, kWidestNeighbourhood); };
+  int probe = kNoiseProbe;
+  noise_ratio = noiseOverSpacingSquared (xyz, probe, threads);
+  for (int round = 0; round < 2 && wanted (noise_ratio) > probe; ++round)
   {
-    noise_ratio = noiseOverSpacingSquared (xyz, k, threads);
-    k = neighbours (noise_ratio);
+    probe = static_cast<int> (std::ceil (wanted (noise_ratio)));
+    noise_ratio = noiseOverSpacingSquared (xyz, probe, threads);
   }
+  return std::max (double (kNeighbourSteps[0]), wanted (noise_ratio));
+}
+
+// The row length for a neighbourhood of \a wanted points: its step rounded down, at most the widest step.
+int rowForNeighbourhood (double wanted)
+{
+  int k = kNeighbourSteps[0];
+  for (const int step : kNeighbourSteps)
+    if (step <= wanted)
+      k = step;
   return k;
+}
+
+// The points of a thinned subset: a fraction of them chosen by a hash of the index (spread over the surface
+// whatever the order; the same for every run and thread count).
+std::vector<std::uint32_t> thinnedSubset (std::size_t m, double fraction)
+{
+  std::vector<std::uint32_t> subset;
+  subset.reserve (static_cast<std::size_t> (fraction * m) + 16);
+  for (std::size_t u = 0; u < m; ++u)
+  {
+    std::uint64_t z = u + 0x9e3779b97f4a7c15ull;  // splitmix64's finaliser
+    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
+    z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
+    z ^= z >> 31;
+    if (static_cast<double> (z >> 11) * 0x1.0p-53 < fraction)
+      subset.push_back (static_cast<std::uint32_t> (u));
+  }
+  return subset;
 }
 
 }  // namespace
@@ -233,15 +271,21 @@ void shrinkPoints (ShrinkState &state, const std::vector<float> &densities, doub
   auto start = Clock::now ();
   state.graph_seconds = state.frames_seconds = state.updates_seconds = 0.0;
   state.noise_ratio = 0.0;
-  const int k = o.neighbours > 0 ? o.neighbours
-                : m >= 3       ? neighboursForNoise (unique.xyz, o.threads, state.noise_ratio)
-                               : kNeighbourSteps[0];
-  state.neighbours = k;
+  const double wanted = o.neighbours > 0 ? o.neighbours
+                        : m >= 3       ? neighbourhoodForNoise (unique.xyz, o.threads, state.noise_ratio)
+                                       : kNeighbourSteps[0];
+  // Given, k is the row; from the noise, a neighbourhood over twice the widest step is a thinned subset's.
+  const bool thinned = o.neighbours <= 0 && wanted > 2 * kNeighbourSteps[std::size (kNeighbourSteps) - 1];
+  const int k = o.neighbours > 0 ? o.neighbours : rowForNeighbourhood (wanted);
+  const std::vector<std::uint32_t> subset = thinned ? thinnedSubset (m, k / wanted) : std::vector<std::uint32_t> ();
+  state.neighbours = thinned ? static_cast<int> (std::lround (wanted)) : k;
+  state.row_neighbours = k;
 
   // The neighbour graph SPT(p) is found once, on the input: points move by about the noise, far less than a
   // neighbourhood, and a kd-tree per iteration would cost more than the iteration itself. Compact (about 1.4
   // bytes a neighbour): with k >= 48 it is the largest array of the stage.
-  NeighbourGraph graph = nearestNeighbourGraph (unique.xyz, k, o.threads);
+  NeighbourGraph graph = thinned ? nearestAmongGraph (unique.xyz.data (), m, subset, k, o.threads)
+                                 : nearestNeighbourGraph (unique.xyz, k, o.threads);
   const int max_degree = std::max (1, graph.maxDegree ());
   releaseFreedMemory ();  // the kd-tree
 
@@ -270,7 +314,7 @@ void shrinkPoints (ShrinkState &state, const std::vector<float> &densities, doub
   const int threads = threadCount (o.threads);
 
   auto refreshFrames = [&] {
-    forEachRow (graph, threads, [&] (std::size_t u, const std::uint32_t *nb, int count) {
+    forEachRow (graph, subset, threads, [&] (std::size_t u, const std::uint32_t *nb, int count) {
       const LocalFrame f = count >= 2 ? pca (x, u, nb, count) : LocalFrame{Eigen::Vector3f::Zero (), 0.f, 0.f};
       frame[u] = {f.normal, f.penalty};  // with Ds the weight (5): recomputed as the points settle
       if (!curvature.empty ())
@@ -294,7 +338,7 @@ void shrinkPoints (ShrinkState &state, const std::vector<float> &densities, doub
     }
     start = Clock::now ();
     const float step_scale = it < o.full_steps ? 1.0f : std::ldexp (1.0f, 2 * (o.full_steps - it));
-    forEachRow (graph, threads, [&] (std::size_t u, const std::uint32_t *nb, int degree) {
+    forEachRow (graph, subset, threads, [&] (std::size_t u, const std::uint32_t *nb, int degree) {
       next[u] = x[u];
       if (degree < 2)
         return;
@@ -389,6 +433,14 @@ void shrinkPoints (ShrinkState &state, const std::vector<float> &densities, doub
       unique.multiplicity.assign (m, 1);
     const int support = std::min (kDefaultSupportSize, k);
     NeighbourTable nearest (m, support);
+    if (thinned)  // the support sets are the nearest points of all, not of the subset: a kd-tree again
+    {
+      graph.clear ();
+      releaseFreedMemory ();
+      nearest = nearestNeighbourTable (x.front ().data (), m, support, o.threads);
+    }
+    else
+    {
     const long long blocks = static_cast<long long> ((m + NeighbourGraph::kBlock - 1) / NeighbourGraph::kBlock);
 #pragma omp parallel num_threads(threads)
     {
@@ -420,6 +472,7 @@ void shrinkPoints (ShrinkState &state, const std::vector<float> &densities, doub
         }
         graph.releaseBlock (static_cast<std::size_t> (b));  // the support sets replace the graph block by block
       }
+    }
     }
     graph.clear ();
     releaseFreedMemory ();

@@ -425,6 +425,62 @@ NeighbourGraph nearestNeighbourGraph (const float *xyz, std::size_t m, int k, in
   return graph;
 }
 
+NeighbourGraph nearestAmongGraph (const float *xyz, std::size_t m, const std::vector<std::uint32_t> &targets, int k,
+                                  int threads)
+{
+  NeighbourGraph graph (m);
+  const std::size_t t = targets.size ();
+  if (t == 0 || k < 1)
+  {
+    NeighbourGraph::Writer writer (graph, 0);
+    for (std::size_t u = 0; u < m; ++u)
+      writer.add (static_cast<const std::uint32_t *> (nullptr), 0);
+    return graph;
+  }
+  std::vector<float> target_xyz (3 * t);
+  for (std::size_t j = 0; j < t; ++j)
+    std::copy (xyz + 3 * targets[j], xyz + 3 * targets[j] + 3, &target_xyz[3 * j]);
+  flann::Matrix<float> data (target_xyz.data (), t, 3);
+  KdTree index (data, flann::KDTreeSingleIndexParams (15, false));
+  index.buildIndex ();
+  const int kq = static_cast<int> (std::min<std::size_t> (static_cast<std::size_t> (k) + 1, t));
+  const std::size_t block = NeighbourGraph::kBlock;
+  const long long blocks = static_cast<long long> ((m + block - 1) / block);
+#pragma omp parallel num_threads(threadCount (threads))
+  {
+    constexpr std::size_t chunk = 1024;
+    std::vector<int> idx (chunk * kq);
+    std::vector<float> dist (chunk * kq);
+    std::vector<std::uint32_t> row (kq);
+    flann::SearchParams params (flann::FLANN_CHECKS_UNLIMITED);
+    params.cores = 1;
+#pragma omp for schedule(static)
+    for (long long b = 0; b < blocks; ++b)
+    {
+      const std::size_t block_begin = static_cast<std::size_t> (b) * block;
+      const std::size_t block_end = std::min (m, block_begin + block);
+      NeighbourGraph::Writer writer (graph, block_begin);
+      for (std::size_t begin = block_begin; begin < block_end; begin += chunk)
+      {
+        const std::size_t count = std::min (chunk, block_end - begin);
+        flann::Matrix<float> queries (const_cast<float *> (xyz + 3 * begin), count, 3);
+        flann::Matrix<int> idx_m (idx.data (), count, kq);
+        flann::Matrix<float> dist_m (dist.data (), count, kq);
+        index.knnSearch (queries, idx_m, dist_m, kq, params);
+        for (std::size_t q = 0; q < count; ++q)
+        {
+          int found = 0;
+          for (int j = 0; j < kq && found < k; ++j)
+            if (idx_m[q][j] >= 0 && targets[idx_m[q][j]] != begin + q)
+              row[found++] = static_cast<std::uint32_t> (idx_m[q][j]);
+          writer.add (row.data (), found);
+        }
+      }
+    }
+  }
+  return graph;
+}
+
 NeighbourTable nearestNeighbourTable (const float *xyz, std::size_t m, int k, int threads)
 {
   NeighbourTable table (m, std::max (0, k));

@@ -84,8 +84,9 @@ double rmsToTruth (const CloudT &cloud, const test::GroundTruth &truth)
 // Issue 11, must-show 3: at 1 % and 2 % noise the shrunk cloud is nearer the truth than 0.8 x PCL's MLS on the
 // same (filtered) input. It needs the graph's k from the noise: with 48 neighbours the frames tilt with the noise
 // (seed 1: torus 1 % 0.30 % vs MLS 0.31 %, box 0.25 vs 0.25, fandisk 0.32 vs 0.34). Measured, seed 21, ours / MLS:
-// torus 0.127 / 0.320 % and 0.713 / 1.423 %, box 0.171 / 0.246 and 0.480 / 0.889, fandisk 0.215 / 0.342 and
-// 0.727 / 1.172 (k 128, but 96 for the box at 1 %).
+// 1 % noise: torus 0.127 / 0.320 %, box 0.171 / 0.246, fandisk 0.215 / 0.342 (k 128, the box 96); 2 %: torus
+// 0.227 / 1.423, box 0.401 / 0.889, fandisk 0.592 / 1.172 (rows of 128 from a subset, 470-512 wide; with the 128
+// nearest 0.713, 0.480, 0.727).
 void expectHeavyNoiseBeatsMovingLeastSquares (const std::string &name, double outliers)
 {
   const test::MatrixShape shape = test::matrixShape (name, std::string (BAYESMESH_DATA_DIR) + "/fandisk.off");

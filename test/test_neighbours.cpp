@@ -123,5 +123,42 @@ TEST (Neighbours, GraphAndTableHoldTheExactNearestNeighbours)
   }
 }
 
+// The thinned graph of the shrink: every point's nearest among a subset, by brute force, as positions in it.
+TEST (Neighbours, GraphAmongASubsetHoldsItsNearest)
+{
+  std::mt19937 rng (5);
+  std::uniform_real_distribution<float> unit (0.0f, 1.0f);
+  const std::size_t m = 3000;
+  std::vector<float> xyz (3 * m);
+  for (auto &c : xyz)
+    c = unit (rng);
+  std::vector<std::uint32_t> subset;
+  for (std::uint32_t u = 0; u < m; ++u)
+    if (rng () % 4 == 0)
+      subset.push_back (u);
+  const int k = 12;
+  const NeighbourGraph graph = nearestAmongGraph (xyz.data (), m, subset, k, 2);
+  NeighbourGraph::Cursor cursor (graph, 0);
+  std::vector<std::uint32_t> out (k);
+  for (std::size_t u = 0; u < m; ++u)
+  {
+    std::vector<std::pair<float, std::uint32_t>> all;
+    for (std::uint32_t j = 0; j < subset.size (); ++j)
+    {
+      if (subset[j] == u)
+        continue;  // never the point itself
+      float d2 = 0.0f;
+      for (int c = 0; c < 3; ++c)
+        d2 += (xyz[3 * subset[j] + c] - xyz[3 * u + c]) * (xyz[3 * subset[j] + c] - xyz[3 * u + c]);
+      all.emplace_back (d2, j);
+    }
+    std::partial_sort (all.begin (), all.begin () + k, all.end ());
+    const int length = cursor.next (out.data ());
+    ASSERT_EQ (length, k) << u;
+    for (int j = 0; j < k; ++j)
+      ASSERT_EQ (out[j], all[j].second) << "row " << u << " entry " << j;
+  }
+}
+
 }  // namespace
 }  // namespace bayesmesh

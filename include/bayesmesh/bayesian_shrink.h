@@ -14,8 +14,9 @@ namespace bayesmesh {
   * 3-4, then the density filter again for the detached outliers.
   *
   * Each iteration, over a fixed graph of the k nearest neighbours (found once on the input; k by default from the
-  * noise: 48, or 20 x (noise deviation / spacing)^2 rounded down to 64, 96 or 128 where the noise spans several spacings, measured on
-  * the input by PCA at a sample of its points):
+  * noise: 48, or 20 x (noise deviation / spacing)^2 rounded down to 64, 96 or 128 where the noise spans several
+  * spacings, measured on the input by PCA at a sample of its points; above 256, up to 512, rows of 128 drawn
+  * from a thinned subset of the points, so that the neighbourhood is as wide at the cost of 128):
   * - recomputed during the full steps: every point's PCA normal and curvature penalty (3)-(4), and so its
   *   weight w = Ds * Cur (5), from the current positions: as the noise goes the neighbourhoods flatten and Cur
   *   rises. The densities Ds stay those of the input (the points move by about the noise, which barely
@@ -47,11 +48,14 @@ public:
   /** eps of (10), 0.4-0.6 (default 0.5: the curvature biases of the two terms cancel). */
   void setEpsilon (double epsilon) { options_.epsilon = epsilon; }
   double getEpsilon () const { return options_.epsilon; }
-  /** k of the neighbour graph; 0 (default): from the measured noise, 48-128. */
+  /** k of the neighbour graph; 0 (default): from the measured noise (48-128 nearest, or 128 of a thinned subset). */
   void setNeighbours (int k) { options_.neighbours = k; }
   int getNeighbours () const { return options_.neighbours; }
-  /** k of the last run's graph: the one set, or the one chosen from the noise. */
+  /** The last run's neighbourhood, in points: the k set, or the one chosen from the noise. */
   int getNeighboursUsed () const { return neighbours_used_; }
+  /** The last run's graph rows: getNeighboursUsed (), or 128 drawn from a thinned subset of the points when the
+    * noise asked for a wider neighbourhood. */
+  int getRowNeighbours () const { return row_neighbours_; }
   /** The last run's measured (noise deviation / spacing)^2 (0 when k was set). */
   double getNoiseOverSpacingSquared () const { return noise_ratio_; }
   void setMaxIterations (int iterations) { options_.max_iterations = iterations; }
@@ -95,6 +99,7 @@ private:
   double sigma_ = 0.0;
   int iterations_ = 0;
   int neighbours_used_ = 0;
+  int row_neighbours_ = 0;
   double noise_ratio_ = 0.0;
   double last_displacement_ = 0.0;
   bool converged_ = false;

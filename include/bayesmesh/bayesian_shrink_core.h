@@ -15,7 +15,7 @@ namespace bayesmesh {
 struct ShrinkOptions
 {
   double epsilon = 0.5;         // (10): the manifold term's ratio, 0.4-0.6
-  int neighbours = 0;           // k of the neighbour graph SPT(p); 0: from the measured noise (48-128)
+  int neighbours = 0;           // k of the neighbour graph SPT(p); 0: from the measured noise (48-128 nearest, or 128 of a thinned subset)
   int max_iterations = 30;
   double stop_fraction = 1e-2;  // stop when every point moves less than this times sigma
   double robust_scale = 1.0;    // residual scale of the robust weights, times sigma
@@ -36,7 +36,8 @@ struct ShrinkState
   std::vector<Eigen::Vector3f> normals;         // out: PCA normals at the final positions (unoriented)
   std::vector<float> penalty;                   // out: Cur (4) at the final positions
   std::vector<float> curvature;                 // out: surface variation l1 / (l1 + l2 + l3)
-  int neighbours = 0;                           // out: k of the graph, given or from the noise
+  int neighbours = 0;                           // out: the neighbourhood, in points: k given, or from the noise
+  int row_neighbours = 0;                       // out: the graph's rows (less when a thinned subset is drawn from)
   double noise_ratio = 0.0;                     // out: (noise deviation / spacing)^2 measured (0 if k was given)
   int iterations = 0;
   double last_displacement = 0.0;               // the largest move of the last iteration

@@ -321,6 +321,13 @@ inline NeighbourGraph nearestNeighbourGraph (const std::vector<float> &xyz, int 
 /** The same as a NeighbourTable. */
 NeighbourTable nearestNeighbourTable (const float *xyz, std::size_t m, int k, int threads);
 
+/** The k nearest of every point of \a xyz (\a m points) among the points \a targets (indices into xyz, in
+  * increasing order), the point itself left out, nearest first, as a NeighbourGraph whose entries are positions
+  * in \a targets (dense, so that they stay as compact as a full graph's): neighbourhoods as wide as
+  * (m / targets) x k nearest, with rows of k. */
+NeighbourGraph nearestAmongGraph (const float *xyz, std::size_t m, const std::vector<std::uint32_t> &targets, int k,
+                                  int threads);
+
 /** A kd-tree over a point array (3 floats a point; the array must outlive it) for repeated queries, each
   * thread-safe. */
 class PointIndex

@@ -21,7 +21,7 @@ struct PipelineParameters
   double filter_ratio = 0.4;     // outlier threshold, times the mean density (paper 2.2)
   double filter_sigma = 0.0;     // window width of the first filter; 0: the entropy minimiser's (2.1)
   double epsilon = 0.5;          // (10)
-  int shrink_neighbours = 0;     // k of the shrink's neighbour graph; 0: from the measured noise (48-128)
+  int shrink_neighbours = 0;     // k of the shrink's neighbour graph; 0: from the measured noise (48-128 nearest, or 128 of a thinned subset)
   int max_iterations = 30;       // of the shrink
   bool final_filter = true;      // the density filter again after the shrink (paper 4)
   double tolerance = 0.002;      // mesh error tolerance, times the bounding-box diagonal

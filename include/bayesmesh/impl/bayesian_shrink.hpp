@@ -38,6 +38,7 @@ void bayesmesh::BayesianShrink<PointInT, PointOutT>::performProcessing (pcl::Poi
   const pcl::Indices &selected = *this->indices_;
   iterations_ = 0;
   neighbours_used_ = 0;
+  row_neighbours_ = 0;
   noise_ratio_ = 0.0;
   last_displacement_ = 0.0;
   converged_ = false;
@@ -102,6 +103,7 @@ void bayesmesh::BayesianShrink<PointInT, PointOutT>::performProcessing (pcl::Poi
   timings_.updates = state.updates_seconds;
   iterations_ = state.iterations;
   neighbours_used_ = state.neighbours;
+  row_neighbours_ = state.row_neighbours;
   noise_ratio_ = state.noise_ratio;
   last_displacement_ = state.last_displacement * frame.scale;
   converged_ = state.converged;
