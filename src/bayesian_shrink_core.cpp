@@ -28,7 +28,7 @@ namespace {
 // a widening by less than a third buys nothing measurable (fandisk, 0.5 % noise: k 53 against 48, RMS 0.110
 // against 0.113 %) and costs time, and the mesher is not yet stable under such changes (issue 10: that run's
 // mesh had an edge normal error of 24 against 16 degrees).
-// Where the noise asks for more than twice the widest step, the rows hold 128 neighbours drawn from a thinned
+// Where the noise asks for more than three times the widest step, the rows hold 128 neighbours drawn from a thinned
 // subset of the points (every point still moves; the subset's points are the ones whose planes the others see):
 // a neighbourhood as wide, at the cost of 128 (less memory than a full row of the same width, but more than one
 // of 128 nearest: the subset's entries compress worse). At most kWidestNeighbourhood: wider, the frames blend
@@ -37,7 +37,10 @@ namespace {
 // against 0.49 % and 7.1 % with the 128 nearest (MLS 0.59 %); 100,000 points, 2 % noise, at 512 / all it asked
 // for / the 128 nearest: fandisk 0.598 / 0.909 (1,200) / 0.770, torus 0.255 / 0.267 (961) / 0.692, box 0.407
 // (471) / 0.487; rows of 48 from a subset lost against the 128 nearest at 1 % noise (box 0.204 against 0.173,
-// fandisk 0.282 against 0.225), and so did a subset at 1 % (fandisk, 216 asked for: 0.265).
+// fandisk 0.282 against 0.225), and so did a subset at 1 % (fandisk, 216 asked for: 0.265; from 256 on the
+// octahedron's mesh lost a run of the matrix). It cannot tell a thin part from noise: on the plate at 1 % noise
+// (its faces 3 deviations apart) it asks for the widest and merges the faces (RMS 1.03 against 0.51 % with the
+// 128 nearest).
 constexpr int kNeighbourSteps[] = {48, 64, 96, 128};
 constexpr double kNeighboursPerNoise = 20.0;
 constexpr double kWidestNeighbourhood = 512.0;  // the subset at least 1 / 4 of the points
@@ -274,8 +277,8 @@ void shrinkPoints (ShrinkState &state, const std::vector<float> &densities, doub
   const double wanted = o.neighbours > 0 ? o.neighbours
                         : m >= 3       ? neighbourhoodForNoise (unique.xyz, o.threads, state.noise_ratio)
                                        : kNeighbourSteps[0];
-  // Given, k is the row; from the noise, a neighbourhood over twice the widest step is a thinned subset's.
-  const bool thinned = o.neighbours <= 0 && wanted > 2 * kNeighbourSteps[std::size (kNeighbourSteps) - 1];
+  // Given, k is the row; from the noise, a neighbourhood over three times the widest step is a thinned subset's.
+  const bool thinned = o.neighbours <= 0 && wanted > 3 * kNeighbourSteps[std::size (kNeighbourSteps) - 1];
   const int k = o.neighbours > 0 ? o.neighbours : rowForNeighbourhood (wanted);
   const std::vector<std::uint32_t> subset = thinned ? thinnedSubset (m, k / wanted) : std::vector<std::uint32_t> ();
   state.neighbours = thinned ? static_cast<int> (std::lround (wanted)) : k;

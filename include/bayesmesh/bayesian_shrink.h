@@ -15,7 +15,7 @@ namespace bayesmesh {
   *
   * Each iteration, over a fixed graph of the k nearest neighbours (found once on the input; k by default from the
   * noise: 48, or 20 x (noise deviation / spacing)^2 rounded down to 64, 96 or 128 where the noise spans several
-  * spacings, measured on the input by PCA at a sample of its points; above 256, up to 512, rows of 128 drawn
+  * spacings, measured on the input by PCA at a sample of its points; above 384, up to 512, rows of 128 drawn
   * from a thinned subset of the points, so that the neighbourhood is as wide at the cost of 128):
   * - recomputed during the full steps: every point's PCA normal and curvature penalty (3)-(4), and so its
   *   weight w = Ds * Cur (5), from the current positions: as the noise goes the neighbourhoods flatten and Cur
