@@ -28,6 +28,7 @@ namespace {
 // a widening by less than a third buys nothing measurable (fandisk, 0.5 % noise: k 53 against 48, RMS 0.110
 // against 0.113 %) and costs time, and the mesher is not yet stable under such changes (issue 10: that run's
 // mesh had an edge normal error of 24 against 16 degrees).
+//
 // Where the noise asks for more than three times the widest step, the rows hold 128 neighbours drawn from a thinned
 // subset of the points (every point still moves; the subset's points are the ones whose planes the others see):
 // a neighbourhood as wide, at the cost of 128 (less memory than a full row of the same width, but more than one
@@ -444,38 +445,38 @@ void shrinkPoints (ShrinkState &state, const std::vector<float> &densities, doub
     }
     else
     {
-    const long long blocks = static_cast<long long> ((m + NeighbourGraph::kBlock - 1) / NeighbourGraph::kBlock);
+      const long long blocks = static_cast<long long> ((m + NeighbourGraph::kBlock - 1) / NeighbourGraph::kBlock);
 #pragma omp parallel num_threads(threads)
-    {
-      std::vector<std::uint32_t> nb (max_degree), kept (support);
-      std::vector<std::pair<float, std::uint32_t>> row (max_degree);
-#pragma omp for schedule(static)
-      for (long long b = 0; b < blocks; ++b)
       {
-        const std::size_t begin = static_cast<std::size_t> (b) * NeighbourGraph::kBlock;
-        NeighbourGraph::Cursor cursor (graph, begin);
-        for (std::size_t u = begin, end = std::min (m, begin + NeighbourGraph::kBlock); u < end; ++u)
+        std::vector<std::uint32_t> nb (max_degree), kept (support);
+        std::vector<std::pair<float, std::uint32_t>> row (max_degree);
+#pragma omp for schedule(static)
+        for (long long b = 0; b < blocks; ++b)
         {
-          const int count = cursor.next (nb.data ());
-          for (int j = 0; j < count; ++j)
-            row[j] = {(x[nb[j]] - x[u]).squaredNorm (), nb[j]};
-          // The rows were sorted at the input positions and the points moved by about the noise: nearly sorted,
-          // so insertion sort is quicker than a partial sort for the 48 of light noise; the long rows of heavy
-          // noise are far from sorted, and there it costs k^2 (the pairs are distinct: the same order either way).
-          const int keep = std::min (count, support);
-          if (count <= 2 * kNeighbourSteps[0])
-            for (int j = 1; j < count; ++j)
-              for (int i = j; i > 0 && row[i] < row[i - 1]; --i)
-                std::swap (row[i], row[i - 1]);
-          else
-            std::partial_sort (row.begin (), row.begin () + keep, row.begin () + count);
-          for (int j = 0; j < keep; ++j)
-            kept[j] = row[j].second;
-          nearest.setRow (u, kept.data (), keep);
+          const std::size_t begin = static_cast<std::size_t> (b) * NeighbourGraph::kBlock;
+          NeighbourGraph::Cursor cursor (graph, begin);
+          for (std::size_t u = begin, end = std::min (m, begin + NeighbourGraph::kBlock); u < end; ++u)
+          {
+            const int count = cursor.next (nb.data ());
+            for (int j = 0; j < count; ++j)
+              row[j] = {(x[nb[j]] - x[u]).squaredNorm (), nb[j]};
+            // The rows were sorted at the input positions and the points moved by about the noise: nearly sorted,
+            // so insertion sort is quicker than a partial sort for the 48 of light noise; the long rows of heavy
+            // noise are far from sorted, and there it costs k^2 (the pairs are distinct: the same order either way).
+            const int keep = std::min (count, support);
+            if (count <= 2 * kNeighbourSteps[0])
+              for (int j = 1; j < count; ++j)
+                for (int i = j; i > 0 && row[i] < row[i - 1]; --i)
+                  std::swap (row[i], row[i - 1]);
+            else
+              std::partial_sort (row.begin (), row.begin () + keep, row.begin () + count);
+            for (int j = 0; j < keep; ++j)
+              kept[j] = row[j].second;
+            nearest.setRow (u, kept.data (), keep);
+          }
+          graph.releaseBlock (static_cast<std::size_t> (b));  // the support sets replace the graph block by block
         }
-        graph.releaseBlock (static_cast<std::size_t> (b));  // the support sets replace the graph block by block
       }
-    }
     }
     graph.clear ();
     releaseFreedMemory ();

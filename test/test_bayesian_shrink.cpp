@@ -111,7 +111,10 @@ void expectHeavyNoiseBeatsMovingLeastSquares (const std::string &name, double ou
 
 }  // namespace
 
-TEST (BayesianShrink, HeavyNoiseTorusBeatsMovingLeastSquares) { expectHeavyNoiseBeatsMovingLeastSquares ("torus", 0.2); }
+TEST (BayesianShrink, HeavyNoiseTorusBeatsMovingLeastSquares)
+{
+  expectHeavyNoiseBeatsMovingLeastSquares ("torus", 0.2);
+}
 TEST (BayesianShrink, HeavyNoiseBoxBeatsMovingLeastSquares) { expectHeavyNoiseBeatsMovingLeastSquares ("box", 0.1); }
 TEST (BayesianShrink, HeavyNoiseFandiskBeatsMovingLeastSquares)
 {

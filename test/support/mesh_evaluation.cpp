@@ -260,8 +260,8 @@ std::unique_ptr<GroundTruth> meshTruth(std::vector<Eigen::Vector3f> vertices, Tr
   return std::make_unique<MeshTruth>(std::move(vertices), std::move(triangles), sharp_angle_deg);
 }
 
-Coverage surfaceCoverage(const GroundTruth& truth, const SampledCloud& sample, const pcl::PointCloud<pcl::PointXYZ>::ConstPtr& cloud,
-                         std::size_t samples, std::uint64_t seed)
+Coverage surfaceCoverage(const GroundTruth& truth, const SampledCloud& sample,
+                         const pcl::PointCloud<pcl::PointXYZ>::ConstPtr& cloud, std::size_t samples, std::uint64_t seed)
 {
   Coverage c;
   if (cloud->empty()) return {1.0, kInf};

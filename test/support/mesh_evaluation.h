@@ -92,7 +92,7 @@ struct Coverage {
   double far_share = 0;
   double worst = 0;
 };
-Coverage surfaceCoverage(const GroundTruth& truth, const SampledCloud& sample, const pcl::PointCloud<pcl::PointXYZ>::ConstPtr& cloud,
-                         std::size_t samples, std::uint64_t seed);
+Coverage surfaceCoverage(const GroundTruth& truth, const SampledCloud& sample,
+                         const pcl::PointCloud<pcl::PointXYZ>::ConstPtr& cloud, std::size_t samples, std::uint64_t seed);
 
 }  // namespace bayesmesh::test
