@@ -39,12 +39,13 @@ namespace {
 // for / the 128 nearest: fandisk 0.598 / 0.909 (1,200) / 0.770, torus 0.255 / 0.267 (961) / 0.692, box 0.407
 // (471) / 0.487; rows of 48 from a subset lost against the 128 nearest at 1 % noise (box 0.204 against 0.173,
 // fandisk 0.282 against 0.225), and so did a subset at 1 % (fandisk, 216 asked for: 0.265; from 256 on the
-// octahedron's mesh lost a run of the matrix). It cannot tell a thin part from noise: on the plate at 1 % noise
-// (its faces 3 deviations apart) it asks for the widest and merges the faces (RMS 1.03 against 0.51 % with the
-// 128 nearest).
+// octahedron's mesh lost a run of the matrix). The measure alone cannot tell a thin part from noise: the plate at
+// 1 % noise (its faces 3 deviations apart) asked for the widest and its faces merged (RMS 1.03 against 0.51 %
+// with the 128 nearest; its mesher took 15 times as long): see kSettledGrowth.
 constexpr int kNeighbourSteps[] = {48, 64, 96, 128};
 constexpr double kNeighboursPerNoise = 20.0;
 constexpr double kWidestNeighbourhood = 512.0;  // the subset at least 1 / 4 of the points
+constexpr double kSettledGrowth = 1.3;           // see neighbourhoodForNoise
 constexpr int kNoiseProbe = 96;                  // the first measurement's neighbourhood
 constexpr std::size_t kNoiseSamples = 2000;      // points it is measured at
 
@@ -217,18 +218,27 @@ double noiseOverSpacingSquared (const std::vector<float> &xyz, int k, int thread
 
 // The neighbourhood the noise asks for (see kNeighboursPerNoise), in points: measured again, twice at most, in
 // the neighbourhood it asked for when that is wider than the one measured in (narrower than the noise, the
-// smallest eigenvalue underestimates it).
+// smallest eigenvalue underestimates it). Noise is the same at every width once the neighbourhood is wider than
+// it; a second sheet of a thin part (or strong curvature) entering it is not: when the last widening still raised
+// the measure by more than kSettledGrowth, no wider neighbourhood than the widest step is asked for. Measured, the
+// last widening's growth: 1.01-1.15 on the 1M box at 1 % noise and torus, box, fandisk at 2 %; 1.6 on the plate
+// at 1 % noise (faces 3 deviations apart), which a wider neighbourhood merged (RMS 1.03 % against 0.51 %).
 double neighbourhoodForNoise (const std::vector<float> &xyz, int threads, double &noise_ratio)
 {
   auto wanted = [] (double ratio) { return std::min (kNeighboursPerNoise * ratio, kWidestNeighbourhood); };
   int probe = kNoiseProbe;
   noise_ratio = noiseOverSpacingSquared (xyz, probe, threads);
+  double growth = 1.0;
   for (int round = 0; round < 2 && wanted (noise_ratio) > probe; ++round)
   {
     probe = static_cast<int> (std::ceil (wanted (noise_ratio)));
+    const double previous = noise_ratio;
     noise_ratio = noiseOverSpacingSquared (xyz, probe, threads);
+    growth = previous > 0.0 ? noise_ratio / previous : 1.0;
   }
-  return std::max (double (kNeighbourSteps[0]), wanted (noise_ratio));
+  const double widest_step = kNeighbourSteps[std::size (kNeighbourSteps) - 1];
+  const double asked = wanted (noise_ratio);
+  return std::max (double (kNeighbourSteps[0]), growth > kSettledGrowth ? std::min (asked, widest_step) : asked);
 }
 
 // The row length for a neighbourhood of \a wanted points: its step rounded down, at most the widest step.
