@@ -41,7 +41,7 @@ namespace {
 // fandisk 0.282 against 0.225), and so did a subset at 1 % (fandisk, 216 asked for: 0.265; from 256 on the
 // octahedron's mesh lost a run of the matrix). The measure alone cannot tell a thin part from noise: the plate at
 // 1 % noise (its faces 3 deviations apart) asked for the widest and its faces merged (RMS 1.03 against 0.51 %
-// with the 128 nearest; its mesher took 15 times as long): see kSettledGrowth.
+// with the 128 nearest; the mesh at tolerance 0.0005 in 31 pieces): see kSettledGrowth.
 constexpr int kNeighbourSteps[] = {48, 64, 96, 128};
 constexpr double kNeighboursPerNoise = 20.0;
 constexpr double kWidestNeighbourhood = 512.0;  // the subset at least 1 / 4 of the points
