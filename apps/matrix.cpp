@@ -4,6 +4,7 @@
 
 #include <bayesmesh/bayesian_shrink.h>
 #include <bayesmesh/mesh_checks.h>
+#include <bayesmesh/point_io.h>
 #include <bayesmesh/sphere_cover_mesher.h>
 
 #include <matrix_shapes.h>
@@ -78,6 +79,7 @@ int main (int argc, char **argv)
         {"-fandisk", "PATH", "the fandisk mesh", "test/data/fandisk.off"},
         {"-greedy", "0|1", "run PCL's SOR + MLS + greedy triangulation for the comparisons", "1"},
         {"-csv", "FILE", "also write every run as CSV", ""},
+        {"-save", "DIR", "also write each sample's input and shrunk cloud (.pcd) and each mesh (.ply) into DIR", ""},
         {"-k", "K", "the shrink's neighbours, 0 = from the measured noise", "0"},
         {"-threads", "N", "threads (0: all)", "0"}};
     const app::Arguments args (argc, argv, options);
@@ -113,6 +115,7 @@ int main (int argc, char **argv)
     const int neighbours = args.integer ("-k", 0);
     const bool greedy = args.integer ("-greedy", 1) != 0;
     const std::size_t n = static_cast<std::size_t> (args.number ("-n", 100000));
+    const std::string save_dir = args.text ("-save", "");
     std::ofstream csv;
     if (!args.text ("-csv", "").empty ())
     {
@@ -147,6 +150,13 @@ int main (int argc, char **argv)
           shrink.setNumberOfThreads (threads);
           shrink.setNeighbours (neighbours);
           auto shrunk = std::make_shared<pcl::PointCloud<PointWeighted>> (test::filterAndShrink (sampled.cloud, shrink));
+          std::ostringstream run_name;
+          run_name << save_dir << "/" << name << "_" << noise << "_" << outliers << "_" << seed;
+          if (!save_dir.empty ())
+          {
+            savePoints (run_name.str () + "_input.pcd", *sampled.cloud);
+            savePoints (run_name.str () + "_shrunk.pcd", *shrunk);
+          }
           std::vector<double> offsets;
           for (const auto &p : *shrunk)
             offsets.push_back (shape.truth->distance (p.getVector3fMap ().cast<double> ()) / diagonal);
@@ -177,6 +187,15 @@ int main (int argc, char **argv)
             for (const auto &poly : polygons.polygons)
               triangles.push_back ({static_cast<int> (poly.vertices[0]), static_cast<int> (poly.vertices[1]),
                                     static_cast<int> (poly.vertices[2])});
+            if (!save_dir.empty ())
+            {
+              std::vector<Eigen::Vector3f> normals;
+              for (const auto &p : cloud)
+                normals.push_back (p.getNormalVector3fMap ());
+              std::ostringstream mesh_name;
+              mesh_name << run_name.str () << "_" << tolerance << ".ply";
+              saveMesh (mesh_name.str (), vertices, normals, triangles);
+            }
             const MeshReport r = checkMesh (vertices, triangles);
             const Accuracy a = triangles.empty () ? Accuracy{1.0, 0.0, 0.0, 90.0} : accuracy (*shape.truth, vertices, triangles);
             double worst_corner = 0.0;
