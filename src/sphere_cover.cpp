@@ -14,7 +14,6 @@ struct SphereCover::Fit
   Eigen::Vector3f vertex;
   Eigen::Vector3f normal;
   float error = 0.0f;
-  float flatness = 1.0f;
   bool valid = false;
   bool inside = false;  // the quadric's full minimiser lies within the sphere, near its points
 };
@@ -80,7 +79,6 @@ SphereCover::Fit SphereCover::fitAt (const Eigen::Vector3f &c, float r, std::vec
   const double e = std::max (0.0, (y.dot (a * y) - 2.0 * b.dot (y) + constant) / total);
   fit.vertex = c + y.cast<float> ();
   fit.normal = eig.eigenvectors ().col (2).cast<float> ();
-  fit.flatness = static_cast<float> (1.0 - std::max (l[1], 0.0) / l[2]);
   fit.error = static_cast<float> (std::sqrt (e));
   fit.valid = true;
   return fit;
@@ -196,7 +194,7 @@ bool SphereCover::sphereAt (std::size_t centre, CoverSphere &sphere) const
   }
   if (!best.valid)
     return false;  // too few weighted points even at the smallest radius: the point stands alone
-  sphere = {centre, radius, best.vertex, best.normal, best.error, best.flatness};
+  sphere = {centre, radius, best.vertex, best.normal, best.error};
   return true;
 }
 

@@ -10,6 +10,7 @@
 #include <cmath>
 #include <cstdint>
 #include <limits>
+#include <map>
 #include <numeric>
 #include <queue>
 #include <unordered_map>
@@ -36,27 +37,23 @@ constexpr std::size_t kFillVertex = std::numeric_limits<std::size_t>::max ();
 constexpr double kOversizedFill = 0.8;
 // A face whose circumradius exceeds this many times its vertices' largest sphere is wider than they reach.
 constexpr double kOversizedFace = 1.0;
-// Nearby vertices whose normals are further apart than this (|cos|) may lie on two sides of a sharp edge.
-constexpr float kCreasePair = 0.9f;
 // The crease pass may move a vertex's fan away from the points of its cell by this many sample spacings on
 // average: about the shrink's rounding of a real crease. The dragon's coarse mesh shows false creases on curved
 // parts, whose moves go farther (measured: points farther than 0.5 % of the diagonal from the mesh 3.7 -> 1.7 %,
 // 1.2 % with no move at all; fandisk's edge normal error 15.9 -> 16.3 degrees, greedy's 35.6).
 constexpr double kCreaseRounding = 3.0;
-// A vertex this flat (CoverSphere::flatness) may seed the orientation of its group.
-constexpr float kFlatSeed = 0.5f;
-// The vertices on the hull turn a group over when their mean facing (trust-weighted cosines) is below minus this.
-constexpr double kHullAgreement = 0.1;
 // Fewer inside tetrahedra than this, together at the bounding vertices, are no open side of the surface
 // (measured: a lone one on fandisk's hull, a wrong vote; groups of two at the rim of a small open dome).
 constexpr std::size_t kMinOpenSide = 2;
 // The sample of the points the surface tests run on.
 constexpr std::size_t kSampleMin = 100000, kSamplePerVertex = 32;
+// The nearest points whose pairs orient the points.
+constexpr int kOrientingNeighbours = 8;
+// A group of points whose sum n . (p - centroid) is below this share of its sum |p - centroid| bounds no volume
+// to face out of (a flat patch: 0; a closed surface: about 1; a hemisphere: 0.8).
+constexpr double kSettledVolume = 0.1;
 // The nearest vertices looked up for each point.
 constexpr int kNearestVertices = 8;
-// A point whose second nearest vertex is at most this many point spacings farther than its nearest lies where
-// their cells meet.
-constexpr float kCellsMeet = 2.0f;
 // Shrunk points whose tangent planes decide a circumcentre's side, found within this slack of the nearest
 // (a circumcentre deep inside has most points at about the same distance: an exact search visits them all).
 constexpr int kVoters = 8;
@@ -103,14 +100,6 @@ bool sameBorders (const std::vector<Triangle> &before, const std::vector<Triangl
 Eigen::Vector3d areaNormal (const Eigen::Vector3d &a, const Eigen::Vector3d &b, const Eigen::Vector3d &c)
 {
   return (b - a).cross (c - a);  // twice the area, along the normal
-}
-
-// How far a vertex's normal is trusted for orientation, from its quadric's flatness: fully on a plane, not at
-// all where the second direction holds half the weight (an exact cylinder's rim vertices, flatness 0.8, each
-// with a side's normal, left its caps' orientation to chance).
-float trusted (float flatness)
-{
-  return flatness * flatness;
 }
 
 // Evidence that unoriented normals na at a and nb at b (unit direction u from a to b) face the same way: their
@@ -221,13 +210,14 @@ private:
   float far = 0.0f;                      // the distance beyond which a point is unexplained
   std::vector<Eigen::Vector3f> normal;   // per DT vertex, oriented (bounding vertices: zero)
   std::vector<float> radius;             // per DT vertex, its sphere's
-  std::vector<float> flatness;           // per DT vertex, its sphere's quadric's (CoverSphere::flatness)
   std::vector<float> fill_scale;         // per DT vertex made in a fill, the edge length it was made for
   std::vector<char> inside, fixed;       // per tetrahedron
   std::vector<std::uint8_t> flips;
   std::vector<float> cost;               // of changing a tetrahedron's label
   std::vector<float> vote;               // the label's evidence, in [-1, 1]: negative inside
-  std::vector<Eigen::Vector3f> point_normal;  // per point, oriented as its surest nearby vertex
+  std::vector<Eigen::Vector3f> point_normal;  // per point, oriented (orientPoints)
+  std::vector<int> point_group;          // per point, its connected group of the orienting graph
+  std::vector<char> group_settled;       // per group, whether the volume it bounds decided its facing
   std::vector<int> vertex_ids;           // DT vertex of each row of the nearest-vertex search
   std::vector<int> point_vertex;         // per point, its kNearestVertices nearest (rows of vertex_ids)
   std::vector<float> point_vertex_d2;
@@ -299,7 +289,6 @@ RestrictedDelaunay::RestrictedDelaunay (const SphereCover &c, const std::vector<
   normal.assign (DelaunayTetrahedralisation::kBoundingVertices, Eigen::Vector3f::Zero ());
   radius.assign (DelaunayTetrahedralisation::kBoundingVertices, 0.0f);
   fill_scale.assign (DelaunayTetrahedralisation::kBoundingVertices, 0.0f);
-  flatness.assign (DelaunayTetrahedralisation::kBoundingVertices, 0.0f);
   for (const auto &s : spheres)
     addVertex (s);
 }
@@ -320,7 +309,6 @@ int RestrictedDelaunay::addVertex (const CoverSphere &s)
   {
     normal.push_back (s.normal);
     radius.push_back (s.radius);
-    flatness.push_back (s.flatness);
     fill_scale.push_back (0.0f);
   }
   return v;
@@ -345,245 +333,210 @@ void RestrictedDelaunay::nearestVertices ()
   nearestTargets (xyz, query, kNearestVertices, o.threads, point_vertex, point_vertex_d2);
 }
 
-// Hoppe's orientation over the vertices whose cells meet on the surface (the paper's connectivity, read off
-// the points: a point about as near to its second nearest vertex as to its nearest lies where their cells
-// meet; across a gap or a thin part no point does): a spanning tree that takes the pairs whose relative
-// orientation is surest first (sameFacing). Each connected group starts from its vertex farthest along x,
-// facing away from the group's centroid. (Delaunay edges between intersecting spheres also joined the facing
-// sides of a gap: a fifth of the dragon's vertex normals disagreed with their faces.)
-void RestrictedDelaunay::orientNormals ()
+// Hoppe's orientation over the shrunk points themselves: a spanning tree of their k-nearest graph that takes
+// the pairs whose relative orientation is surest first (sameFacing). Neighbouring points are about a spacing
+// apart, far closer than any feature the shrink keeps, where the vertices can be sparser than the features
+// (measured: fandisk at tolerance 0.005, 556 vertices; pairs of vertices across its acute edges turned 184 of
+// their normals over, and the labels with them). A few Jacobi rounds then turn a point whose neighbours, weighed
+// by their confidence, say otherwise. Each connected group faces the way that makes the volume it bounds
+// positive, sum n . (p - centroid) > 0: outward on a closed surface, away from the centre on an open scan.
+void RestrictedDelaunay::orientPoints ()
 {
-  const int n = dt.vertexCount ();
-  const float meet = kCellsMeet * sample_spacing;
-  std::vector<std::uint64_t> keys;
-  for (std::size_t i = 0; i < points.size (); ++i)
-  {
-    const int a = point_vertex[i * kNearestVertices], b = point_vertex[i * kNearestVertices + 1];
-    if (a < 0 || b < 0)
-      continue;
-    const float da = std::sqrt (point_vertex_d2[i * kNearestVertices]), db = std::sqrt (point_vertex_d2[i * kNearestVertices + 1]);
-    if (db - da <= meet)
-      keys.push_back (edgeKey (vertex_ids[a], vertex_ids[b]));
-  }
-  // Cells that meet along a sharp edge hold vertices on the edge, whose normal is one face's and says nothing
-  // of the other face's vertices (their pair is coplanar with one normal): pairs one cell further, across the
-  // edge, do. So also Delaunay edges between intersecting spheres whose midpoint lies on the surface (near a
-  // point: an edge across a gap has its midpoint in the gap).
-  {
-    std::vector<std::uint64_t> spanning;
-    for (int t = 0; t < dt.tetCapacity (); ++t)
-      if (dt.alive (t))
-        for (int i = 0; i < 4; ++i)
-          for (int j = i + 1; j < 4; ++j)
-          {
-            const int a = dt.tet (t)[i], b = dt.tet (t)[j];
-            if (real (a) && real (b) && (dt.position (a) - dt.position (b)).norm () <= radius[a] + radius[b])
-              spanning.push_back (edgeKey (a, b));
-          }
-    // And each vertex's nearest vertices whose normals differ (the other face's across a sharp edge, over the
-    // row of the edge's own vertices, where the Delaunay edges stop; not the facing side of a gap, whose normal
-    // is parallel: measured on the dragon, those raised the points left far from the mesh from 0.8 to 1.6 %).
-    {
-      std::vector<float> xyz;
-      for (const int v : vertex_ids)
-      {
-        const Eigen::Vector3f p = dt.position (v).cast<float> ();
-        xyz.insert (xyz.end (), {p.x (), p.y (), p.z ()});
-      }
-      constexpr int k = 8;
-      std::vector<int> nearest;
-      std::vector<float> d2;
-      nearestTargets (xyz, xyz, k, o.threads, nearest, d2);
-      for (std::size_t i = 0; i < vertex_ids.size (); ++i)
-        for (int j = 0; j < k; ++j)
-        {
-          const int row = nearest[i * k + j];
-          if (row < 0 || static_cast<std::size_t> (row) == i)
-            continue;
-          const int a = vertex_ids[i], b = vertex_ids[row];
-          if (std::sqrt (d2[i * k + j]) <= radius[a] + radius[b] && std::abs (normal[a].dot (normal[b])) < kCreasePair)
-            spanning.push_back (edgeKey (a, b));
-        }
-    }
-    std::sort (spanning.begin (), spanning.end ());
-    spanning.erase (std::unique (spanning.begin (), spanning.end ()), spanning.end ());
-    std::vector<char> on_surface (spanning.size (), 0);
-    const float reach = cover.reach ();
-#pragma omp parallel for schedule(static) num_threads(threadCount (o.threads))
-    for (std::size_t e = 0; e < spanning.size (); ++e)
-    {
-      thread_local std::vector<int> near;
-      const int a = static_cast<int> (spanning[e] >> 32), b = static_cast<int> (spanning[e] & 0xffffffffu);
-      sample_index->nearestWithin ((0.5 * (dt.position (a) + dt.position (b))).cast<float> (), 1, reach, near);
-      on_surface[e] = !near.empty ();
-    }
-    for (std::size_t e = 0; e < spanning.size (); ++e)
-      if (on_surface[e])
-        keys.push_back (spanning[e]);
-  }
-  std::sort (keys.begin (), keys.end ());
-  keys.erase (std::unique (keys.begin (), keys.end ()), keys.end ());
+  constexpr int k = kOrientingNeighbours + 1;  // (each point is its own nearest)
+  const std::size_t n = points.size ();
+  std::vector<int> nearest;
+  std::vector<float> d2;
+  nearestTargets (sample_xyz, sample_xyz, k, o.threads, nearest, d2);
+  // The symmetric graph, as rows of (confidence, neighbour).
   std::vector<std::vector<std::pair<float, int>>> adjacent (n);
-  for (const auto key : keys)
-  {
-    const int a = static_cast<int> (key >> 32), b = static_cast<int> (key & 0xffffffffu);
-    const Eigen::Vector3f d = dt.position (b).cast<float> () - dt.position (a).cast<float> ();
-    const float length = d.norm ();
-    if (!(length > 0.0f))
-      continue;
-    // A crease or corner vertex's normal is one face's (or a blend) and tells little of the other faces': its
-    // pairs are trusted as far as it is flat, so that the tree crosses a sharp edge between face vertices and
-    // reaches the edge's own last (an exact cylinder's rim vertices, each with a side's or a cap's normal, turned
-    // the whole side over).
-    const float trust = std::min (trusted (flatness[a]), trusted (flatness[b]));
-    const float weight = 2.0f - trust * std::abs (sameFacing (normal[a], normal[b], d / length));
-    adjacent[a].push_back ({weight, b});
-    adjacent[b].push_back ({weight, a});
-  }
-  // A vertex that is no point's nearest (a sphere's vertex off its points, the surface there taken by its
-  // neighbours) is tied to its nearest Delaunay neighbour; a fill's vertex keeps facing out with its face.
-  {
-    std::vector<std::pair<float, int>> shortest (n, {std::numeric_limits<float>::infinity (), -1});
-    for (int t = 0; t < dt.tetCapacity (); ++t)
-      if (dt.alive (t))
-        for (int i = 0; i < 4; ++i)
-          for (int j = i + 1; j < 4; ++j)
-          {
-            const int a = dt.tet (t)[i], b = dt.tet (t)[j];
-            if (!real (a) || !real (b))
-              continue;
-            const float length = static_cast<float> ((dt.position (a) - dt.position (b)).norm ());
-            if (length < shortest[a].first && adjacent[a].empty ())
-              shortest[a] = {length, b};
-            if (length < shortest[b].first && adjacent[b].empty ())
-              shortest[b] = {length, a};
-          }
-    for (int v = DelaunayTetrahedralisation::kBoundingVertices; v < n; ++v)
-      if (adjacent[v].empty () && fill_scale[v] == 0.0f && shortest[v].second >= 0)
-      {
-        const int w = shortest[v].second;
-        const Eigen::Vector3f d = (dt.position (w) - dt.position (v)).cast<float> ();
-        const float weight = 2.0f - std::abs (sameFacing (normal[v], normal[w], d.normalized ()));
-        adjacent[v].push_back ({weight, w});
-        adjacent[w].push_back ({weight, v});
-      }
-  }
-
-  // Groups, their centroids, and Prim's tree from each group's seed.
-  std::vector<int> group (n, -1);
-  std::vector<Eigen::Vector3d> centroid;
-  for (int v = DelaunayTetrahedralisation::kBoundingVertices; v < n; ++v)
-  {
-    if (group[v] >= 0)
-      continue;
-    const int g = static_cast<int> (centroid.size ());
-    Eigen::Vector3d sum = Eigen::Vector3d::Zero ();
-    std::size_t count = 0;
-    std::vector<int> stack{v};
-    group[v] = g;
-    while (!stack.empty ())
+  for (std::size_t i = 0; i < n; ++i)
+    for (int j = 0; j < k; ++j)
     {
-      const int u = stack.back ();
-      stack.pop_back ();
-      sum += dt.position (u);
-      ++count;
-      for (const auto &[w, x] : adjacent[u])
-        if (group[x] < 0)
-        {
-          group[x] = g;
-          stack.push_back (x);
-        }
+      const int other = nearest[i * k + j];
+      if (other < 0 || static_cast<std::size_t> (other) == i)
+        continue;
+      const Eigen::Vector3f d = points[other] - points[i];
+      const float length = d.norm ();
+      if (!(length > 0.0f))
+        continue;
+      float sure = std::abs (sameFacing (given_normal[i], given_normal[other], d / length));
+      if (!std::isfinite (sure))
+        sure = 0.0f;
+      adjacent[i].push_back ({sure, other});
+      adjacent[other].push_back ({sure, static_cast<int> (i)});
     }
-    centroid.push_back (sum / static_cast<double> (count));
-  }
-  std::vector<int> by_x;
-  for (int v = DelaunayTetrahedralisation::kBoundingVertices; v < n; ++v)
-    by_x.push_back (v);
-  // Flat vertices first (a crease vertex's facing says little, and a seed's decides its whole group), each
-  // kind from the largest x.
-  std::sort (by_x.begin (), by_x.end (), [&] (int a, int b) {
-    const bool fa = flatness[a] >= kFlatSeed, fb = flatness[b] >= kFlatSeed;
-    if (fa != fb)
-      return fa;
-    const double xa = dt.position (a).x (), xb = dt.position (b).x ();
-    return xa != xb ? xa > xb : a < b;
-  });
-  std::vector<char> done (n, 0);
-  using Entry = std::tuple<float, int, int>;  // weight, vertex, from
-  for (const int seed : by_x)
+  for (auto &row : adjacent)
   {
-    if (done[seed] || adjacent[seed].empty ())
-      continue;  // (a vertex whose cell meets no other keeps its facing: a fill's faces out already)
-    const Eigen::Vector3f away = (dt.position (seed) - centroid[group[seed]]).cast<float> ();
-    if (normal[seed].dot (away) < 0.0f || (normal[seed].dot (away) == 0.0f && normal[seed].x () < 0.0f))
-      normal[seed] = -normal[seed];
-    std::priority_queue<Entry, std::vector<Entry>, std::greater<Entry>> queue;
-    done[seed] = 1;
-    for (const auto &[w, x] : adjacent[seed])
-      queue.push ({w, x, seed});
+    std::sort (row.begin (), row.end (), [] (const auto &a, const auto &b) { return a.second < b.second; });
+    row.erase (std::unique (row.begin (), row.end (), [] (const auto &a, const auto &b) { return a.second == b.second; }),
+               row.end ());
+  }
+  point_normal = given_normal;
+  for (auto &nv : point_normal)
+    if (!nv.allFinite ())
+      nv = Eigen::Vector3f::Zero ();
+  auto facing = [&] (std::size_t from, std::size_t to) {
+    const Eigen::Vector3f d = (points[to] - points[from]).normalized ();
+    return sameFacing (point_normal[from], point_normal[to], d);
+  };
+  std::vector<int> group (n, -1);
+  std::vector<std::size_t> members;
+  using Entry = std::tuple<float, int, int>;  // confidence, point, from
+  int groups = 0;
+  for (std::size_t seed = 0; seed < n; ++seed)
+  {
+    if (group[seed] >= 0)
+      continue;
+    members.clear ();
+    std::priority_queue<Entry> queue;  // surest first
+    group[seed] = groups;
+    members.push_back (seed);
+    for (const auto &[sure, x] : adjacent[seed])
+      queue.push ({sure, x, static_cast<int> (seed)});
     while (!queue.empty ())
     {
-      const auto [w, v, from] = queue.top ();
+      const auto [sure, v, from] = queue.top ();
       queue.pop ();
-      if (done[v])
+      if (group[v] >= 0)
         continue;
-      done[v] = 1;
-      const Eigen::Vector3f d = (dt.position (v) - dt.position (from)).cast<float> ();
-      if (sameFacing (normal[from], normal[v], d.normalized ()) < 0.0f)
-        normal[v] = -normal[v];
-      for (const auto &[wx, x] : adjacent[v])
-        if (!done[x])
-          queue.push ({wx, x, v});
+      group[v] = groups;
+      members.push_back (static_cast<std::size_t> (v));
+      if (facing (static_cast<std::size_t> (from), static_cast<std::size_t> (v)) < 0.0f)
+        point_normal[v] = -point_normal[v];
+      for (const auto &[s, x] : adjacent[v])
+        if (group[x] < 0)
+          queue.push ({s, x, v});
     }
+    Eigen::Vector3d centroid = Eigen::Vector3d::Zero ();
+    for (const std::size_t i : members)
+      centroid += points[i].cast<double> ();
+    centroid /= static_cast<double> (members.size ());
+    double volume = 0.0, extent = 0.0;
+    for (const std::size_t i : members)
+    {
+      volume += point_normal[i].cast<double> ().dot (points[i].cast<double> () - centroid);
+      extent += (points[i].cast<double> () - centroid).norm ();
+    }
+    if (volume < 0.0)
+      for (const std::size_t i : members)
+        point_normal[i] = -point_normal[i];
+    group_settled.push_back (std::abs (volume) >= kSettledVolume * extent);
+    ++groups;
   }
-  // The tree decides each vertex by one pair; a vertex whose neighbours, all weighed by their confidence, say
-  // otherwise turns (a few rounds, Jacobi): a corner vertex whose every pair is unsure is decided by all of them.
+  point_group = std::move (group);
   for (int round = 0; round < 4; ++round)
   {
-    std::vector<int> turn;
-    for (int v = DelaunayTetrahedralisation::kBoundingVertices; v < n; ++v)
+    std::vector<std::size_t> turn;
+    for (std::size_t i = 0; i < n; ++i)
     {
       float sum = 0.0f;
-      for (const auto &[w, x] : adjacent[v])
-      {
-        const Eigen::Vector3f d = (dt.position (v) - dt.position (x)).cast<float> ();
-        sum += sameFacing (normal[x], normal[v], d.normalized ());
-      }
+      for (const auto &[sure, x] : adjacent[i])
+        sum += facing (static_cast<std::size_t> (x), i);
       if (sum < 0.0f)
-        turn.push_back (v);
+        turn.push_back (i);
     }
-    for (const int v : turn)
-      normal[v] = -normal[v];
+    for (const std::size_t i : turn)
+      point_normal[i] = -point_normal[i];
     if (turn.empty ())
       break;
   }
-  // A seed's facing decides its group, and one seed can be wrong (measured: a stray vertex of a box with 20 %
-  // outliers turned the whole surface inside out, and no triangle was left). The vertices on the hull know
-  // better: at each of them the outward normal has the hull, and so the vertices' centroid, behind it. Where they
-  // agree clearly, they decide.
-  Eigen::Vector3d all = Eigen::Vector3d::Zero ();
-  for (int v = DelaunayTetrahedralisation::kBoundingVertices; v < n; ++v)
-    all += dt.position (v);
-  all /= static_cast<double> (std::max (1, n - DelaunayTetrahedralisation::kBoundingVertices));
-  std::vector<char> on_hull (n, 0);
-  for (int t = 0; t < dt.tetCapacity (); ++t)
-    if (dt.alive (t) && boundingCount (t) > 0)
-      for (const int v : dt.tet (t))
-        if (real (v))
-          on_hull[v] = 1;
-  std::vector<double> vote (centroid.size (), 0.0), weight (centroid.size (), 0.0);
+}
+
+// Each vertex faces as the points of its cell (those it is the nearest vertex of), or, with none, as its
+// nearest points; a fill's vertex keeps facing out with its face. A group of points that bounds no volume (a
+// flat open patch: either facing is as good) then faces as the nearest settled group across the shortest
+// Delaunay edge between their vertices (Hoppe's Euclidean spanning tree, which the Delaunay edges hold),
+// surest bridges first, so that pieces of one surface agree.
+void RestrictedDelaunay::orientNormals ()
+{
+  const int n = dt.vertexCount ();
+  std::vector<float> facing (n, 0.0f);
+  for (std::size_t i = 0; i < points.size (); ++i)
+  {
+    const int row = point_vertex[i * kNearestVertices];
+    if (row >= 0)
+      facing[vertex_ids[row]] += normal[vertex_ids[row]].dot (point_normal[i]);
+  }
+  std::vector<int> near;
   for (int v = DelaunayTetrahedralisation::kBoundingVertices; v < n; ++v)
   {
-    const Eigen::Vector3d out = dt.position (v) - all;
-    if (!on_hull[v] || adjacent[v].empty () || !(out.norm () > 0.0))
+    if (fill_scale[v] != 0.0f)
       continue;
-    const double trust = trusted (flatness[v]);
-    vote[group[v]] += trust * normal[v].cast<double> ().dot (out.normalized ());
-    weight[group[v]] += trust;
+    if (facing[v] == 0.0f)
+    {
+      sample_index->nearest (dt.position (v).cast<float> (), kVoters, near);
+      for (const int j : near)
+        facing[v] += normal[v].dot (point_normal[j]);
+    }
+    if (facing[v] < 0.0f)
+      normal[v] = -normal[v];
+  }
+  std::vector<int> vertex_group (n, -1);
+  for (int v = DelaunayTetrahedralisation::kBoundingVertices; v < n; ++v)
+    if (fill_scale[v] == 0.0f)
+    {
+      sample_index->nearest (dt.position (v).cast<float> (), 1, near);
+      if (!near.empty ())
+        vertex_group[v] = point_group[near[0]];
+    }
+  std::vector<char> settled = group_settled;
+  if (std::all_of (settled.begin (), settled.end (), [] (char c) { return c != 0; }))
+    return;
+  // The shortest edge between each pair of groups, as (length, vertex, vertex).
+  std::map<std::pair<int, int>, std::tuple<double, int, int>> bridge;
+  for (int t = 0; t < dt.tetCapacity (); ++t)
+    if (dt.alive (t))
+      for (int i = 0; i < 4; ++i)
+        for (int j = i + 1; j < 4; ++j)
+        {
+          const int a = dt.tet (t)[i], b = dt.tet (t)[j];
+          const int ga = vertex_group[a], gb = vertex_group[b];
+          if (ga < 0 || gb < 0 || ga == gb)
+            continue;
+          const double length = (dt.position (a) - dt.position (b)).norm ();
+          const auto key = std::minmax (ga, gb);
+          const auto found = bridge.find (key);
+          if (found == bridge.end () || length < std::get<0> (found->second))
+            bridge[key] = {length, a, b};
+        }
+  std::vector<std::vector<std::pair<int, std::tuple<double, int, int>>>> across (settled.size ());
+  for (const auto &[key, edge] : bridge)
+  {
+    across[key.first].push_back ({key.second, edge});
+    across[key.second].push_back ({key.first, edge});
+  }
+  using Entry = std::tuple<double, int, int, int>;  // length, group to decide, its vertex, the settled vertex
+  std::priority_queue<Entry, std::vector<Entry>, std::greater<Entry>> queue;
+  auto offer = [&] (int g) {
+    for (const auto &[h, edge] : across[g])
+      if (!settled[h])
+      {
+        const auto &[length, a, b] = edge;
+        queue.push ({length, h, vertex_group[a] == h ? a : b, vertex_group[a] == h ? b : a});
+      }
+  };
+  for (std::size_t g = 0; g < settled.size (); ++g)
+    if (settled[g])
+      offer (static_cast<int> (g));
+  std::vector<char> turn (settled.size (), 0);
+  while (!queue.empty ())
+  {
+    const auto [length, g, v, w] = queue.top ();
+    queue.pop ();
+    if (settled[g])
+      continue;
+    settled[g] = 1;
+    const Eigen::Vector3f u = (dt.position (w) - dt.position (v)).normalized ().cast<float> ();
+    turn[g] = sameFacing (normal[v], normal[w], u) < 0.0f;
+    offer (g);
   }
   for (int v = DelaunayTetrahedralisation::kBoundingVertices; v < n; ++v)
-    if (!adjacent[v].empty () && vote[group[v]] < -kHullAgreement * weight[group[v]])
+    if (vertex_group[v] >= 0 && turn[vertex_group[v]])
       normal[v] = -normal[v];
+  for (std::size_t i = 0; i < points.size (); ++i)
+    if (turn[point_group[i]])
+      point_normal[i] = -point_normal[i];
+  group_settled = settled;  // (their points now face as decided: the next rounds keep them)
 }
 
 // Inside or outside: where the circumcentre lies against the tangent planes of the tetrahedron's vertices (its
@@ -600,39 +553,6 @@ double RestrictedDelaunay::signedDistance (const Eigen::Vector3d &x, std::vector
   for (const int j : near)
     sum += point_normal[j].cast<double> ().dot (q - points[j].cast<double> ());
   return near.empty () ? 0.0 : sum / static_cast<double> (near.size ());
-}
-
-// Each shrunk point's normal faces as the one of its four nearest vertices whose relative orientation is surest.
-void RestrictedDelaunay::orientPoints ()
-{
-  constexpr int k = kNearestVertices;
-  const std::vector<int> &nearest = point_vertex, &ids = vertex_ids;
-  const auto &given = given_normal;
-  point_normal.resize (points.size ());
-#pragma omp parallel for schedule(static) num_threads(threadCount (o.threads))
-  for (std::size_t i = 0; i < points.size (); ++i)
-  {
-    float best = -1.0f, facing = 1.0f;
-    for (int j = 0; j < k; ++j)
-    {
-      const int u = nearest[i * k + j];
-      if (u < 0)
-        continue;
-      const int v = ids[u];
-      const Eigen::Vector3f d = points[i] - dt.position (v).cast<float> ();
-      const float length = d.norm ();
-      const float same = sameFacing (normal[v], given[i], length > 0.0f ? Eigen::Vector3f (d / length) : Eigen::Vector3f::Zero ());
-      // A crease vertex's normal is one face's: beside a corner the nearest vertices may all be such, each
-      // orthogonal to the point's face, so each counts as far as it is flat.
-      const float sure = (trusted (flatness[v]) + 0.05f) * std::abs (same);
-      if (sure > best)
-      {
-        best = sure;
-        facing = same;
-      }
-    }
-    point_normal[i] = facing < 0.0f ? Eigen::Vector3f (-given[i]) : given[i];
-  }
 }
 
 void RestrictedDelaunay::label ()
@@ -1480,7 +1400,6 @@ std::size_t RestrictedDelaunay::refine ()
     s.radius = fill_scales[i];  // for the spacing test below: a fill vertex stands for no sphere
     s.centre = kFillVertex;
     s.error = 0.0f;
-    s.flatness = 1.0f;
     faces.push_back (s);
   }
   // A sphere for a face adds a vertex only away from those there are (at a hole's rim the nearest points
@@ -1960,11 +1879,11 @@ void RestrictedDelaunay::output ()
 
 void RestrictedDelaunay::run ()
 {
+  orientPoints ();
   for (int round = 0;; ++round)
   {
     nearestVertices ();
     orientNormals ();
-    orientPoints ();
     label ();
     carve ();
     makeManifold ();

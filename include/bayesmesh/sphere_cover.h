@@ -28,7 +28,6 @@ struct CoverSphere
   Eigen::Vector3f vertex;  // the auxiliary vertex: the minimiser of the sphere's quadric (7), within the sphere
   Eigen::Vector3f normal;  // the quadric's strongest direction (unoriented)
   float error;             // the quadric's RMS residual at the vertex
-  float flatness = 1.0f;   // 1 - (second eigenvalue / largest) of the quadric: 1 on a plane, 0 on a crease
 };
 
 /** Spheres over \a points (with unit \a normals and \a weights, e.g. BayesianShrink's output) as large as the
