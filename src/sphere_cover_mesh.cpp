@@ -347,6 +347,12 @@ void RestrictedDelaunay::orientPoints ()
   std::vector<int> nearest;
   std::vector<float> d2;
   nearestTargets (sample_xyz, sample_xyz, k, o.threads, nearest, d2);
+  // (Zero between duplicates, whose evidence is then their normals' dot product.)
+  auto direction = [&] (std::size_t from, std::size_t to) -> Eigen::Vector3f {
+    const Eigen::Vector3f d = points[to] - points[from];
+    const float length = d.norm ();
+    return length > 0.0f ? Eigen::Vector3f (d / length) : Eigen::Vector3f::Zero ();
+  };
   // The symmetric graph, as rows of (confidence, neighbour).
   std::vector<std::vector<std::pair<float, int>>> adjacent (n);
   for (std::size_t i = 0; i < n; ++i)
@@ -355,11 +361,7 @@ void RestrictedDelaunay::orientPoints ()
       const int other = nearest[i * k + j];
       if (other < 0 || static_cast<std::size_t> (other) == i)
         continue;
-      const Eigen::Vector3f d = points[other] - points[i];
-      const float length = d.norm ();
-      if (!(length > 0.0f))
-        continue;
-      float sure = std::abs (sameFacing (given_normal[i], given_normal[other], d / length));
+      float sure = std::abs (sameFacing (given_normal[i], given_normal[other], direction (i, other)));
       if (!std::isfinite (sure))
         sure = 0.0f;
       adjacent[i].push_back ({sure, other});
@@ -376,8 +378,7 @@ void RestrictedDelaunay::orientPoints ()
     if (!nv.allFinite ())
       nv = Eigen::Vector3f::Zero ();
   auto facing = [&] (std::size_t from, std::size_t to) {
-    const Eigen::Vector3f d = (points[to] - points[from]).normalized ();
-    return sameFacing (point_normal[from], point_normal[to], d);
+    return sameFacing (point_normal[from], point_normal[to], direction (from, to));
   };
   std::vector<int> group (n, -1);
   std::vector<std::size_t> members;
