@@ -1097,52 +1097,61 @@ void RestrictedDelaunay::makeManifold ()
   }
 }
 
-// Components of the inside: a few tetrahedra apart from the solid are noise.
+// Components of the inside: a few tetrahedra apart from the solid are noise. So are small pockets of the
+// outside within the solid (reaching no bounding vertex), which the manifold repair can leave after carve:
+// each a closed bubble of a few faces (measured: 3DBenchy at tolerance 0.0002, nine single tetrahedra).
 void RestrictedDelaunay::dropSmallComponents ()
 {
   const int m = dt.tetCapacity ();
-  std::vector<int> part (m, -1);
-  std::vector<double> area;
-  std::vector<std::size_t> faces;
-  for (int seed = 0; seed < m; ++seed)
+  for (const char label : {char (1), char (0)})
   {
-    if (!dt.alive (seed) || !inside[seed] || part[seed] >= 0)
-      continue;
-    const int c = static_cast<int> (area.size ());
-    area.push_back (0.0);
-    faces.push_back (0);
-    std::vector<int> stack{seed};
-    part[seed] = c;
-    while (!stack.empty ())
+    std::vector<int> part (m, -1);
+    std::vector<double> area;
+    std::vector<std::size_t> faces;
+    std::vector<char> open;  // reaches a bounding vertex
+    for (int seed = 0; seed < m; ++seed)
     {
-      const int t = stack.back ();
-      stack.pop_back ();
-      for (int f = 0; f < 4; ++f)
+      if (!dt.alive (seed) || inside[seed] != label || part[seed] >= 0)
+        continue;
+      const int c = static_cast<int> (area.size ());
+      area.push_back (0.0);
+      faces.push_back (0);
+      open.push_back (0);
+      std::vector<int> stack{seed};
+      part[seed] = c;
+      while (!stack.empty ())
       {
-        const int u = dt.neighbours (t)[f];
-        if (u >= 0 && inside[u])
+        const int t = stack.back ();
+        stack.pop_back ();
+        open[c] |= dt.touchesBoundingVertex (t);
+        for (int f = 0; f < 4; ++f)
         {
-          if (part[u] < 0)
+          const int u = dt.neighbours (t)[f];
+          if (u >= 0 && inside[u] == label)
           {
-            part[u] = c;
-            stack.push_back (u);
+            if (part[u] < 0)
+            {
+              part[u] = c;
+              stack.push_back (u);
+            }
+            continue;
           }
-          continue;
-        }
-        const auto &q = dt.tet (t);
-        const int a = q[kFace[f][0]], b = q[kFace[f][1]], d = q[kFace[f][2]];
-        if (real (a) && real (b) && real (d))
-        {
-          area[c] += 0.5 * areaNormal (dt.position (a), dt.position (b), dt.position (d)).norm ();
-          ++faces[c];
+          const auto &q = dt.tet (t);
+          const int a = q[kFace[f][0]], b = q[kFace[f][1]], d = q[kFace[f][2]];
+          if (real (a) && real (b) && real (d))
+          {
+            area[c] += 0.5 * areaNormal (dt.position (a), dt.position (b), dt.position (d)).norm ();
+            ++faces[c];
+          }
         }
       }
     }
+    const double largest = area.empty () ? 0.0 : *std::max_element (area.begin (), area.end ());
+    for (int t = 0; t < m; ++t)
+      if (part[t] >= 0 && (label || !open[part[t]]) &&
+          (faces[part[t]] < kMinComponentTriangles || area[part[t]] < kMinClosedFragment * largest))
+        inside[t] = !label;
   }
-  const double largest = area.empty () ? 0.0 : *std::max_element (area.begin (), area.end ());
-  for (int t = 0; t < m; ++t)
-    if (part[t] >= 0 && (faces[part[t]] < kMinComponentTriangles || area[part[t]] < kMinClosedFragment * largest))
-      inside[t] = 0;
 }
 
 void RestrictedDelaunay::extract ()
