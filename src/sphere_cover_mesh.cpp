@@ -353,32 +353,65 @@ void RestrictedDelaunay::orientPoints ()
     const float length = d.norm ();
     return length > 0.0f ? Eigen::Vector3f (d / length) : Eigen::Vector3f::Zero ();
   };
-  // The symmetric graph, as rows of (confidence, neighbour).
-  std::vector<std::vector<std::pair<float, int>>> adjacent (n);
-  for (std::size_t i = 0; i < n; ++i)
-    for (int j = 0; j < k; ++j)
-    {
-      const int other = nearest[i * k + j];
-      if (other < 0 || static_cast<std::size_t> (other) == i)
-        continue;
-      float sure = std::abs (sameFacing (given_normal[i], given_normal[other], direction (i, other)));
-      if (!std::isfinite (sure))
-        sure = 0.0f;
-      adjacent[i].push_back ({sure, other});
-      adjacent[other].push_back ({sure, static_cast<int> (i)});
-    }
-  for (auto &row : adjacent)
-  {
-    std::sort (row.begin (), row.end (), [] (const auto &a, const auto &b) { return a.second < b.second; });
-    row.erase (std::unique (row.begin (), row.end (), [] (const auto &a, const auto &b) { return a.second == b.second; }),
-               row.end ());
-  }
   point_normal = given_normal;
   for (auto &nv : point_normal)
     if (!nv.allFinite ())
       nv = Eigen::Vector3f::Zero ();
   auto facing = [&] (std::size_t from, std::size_t to) {
     return sameFacing (point_normal[from], point_normal[to], direction (from, to));
+  };
+  // The symmetric graph, compressed rows of neighbours; a pair's confidence |facing| is the same whichever way
+  // its normals face.
+  std::vector<std::size_t> offset (n + 1, 0);
+  for (std::size_t i = 0; i < n; ++i)
+    for (int j = 0; j < k; ++j)
+    {
+      const int other = nearest[i * k + j];
+      if (other >= 0 && static_cast<std::size_t> (other) != i)
+      {
+        ++offset[i + 1];
+        ++offset[other + 1];
+      }
+    }
+  std::partial_sum (offset.begin (), offset.end (), offset.begin ());
+  std::vector<int> adjacent (offset[n]);
+  {
+    std::vector<std::size_t> end (offset.begin (), offset.end () - 1);
+    for (std::size_t i = 0; i < n; ++i)
+      for (int j = 0; j < k; ++j)
+      {
+        const int other = nearest[i * k + j];
+        if (other >= 0 && static_cast<std::size_t> (other) != i)
+        {
+          adjacent[end[i]++] = other;
+          adjacent[end[other]++] = static_cast<int> (i);
+        }
+      }
+    std::vector<int> ().swap (nearest);
+    std::vector<float> ().swap (d2);
+    // Each pair once a row (mutual nearest points are in each other's rows twice).
+    std::size_t kept = 0;
+    for (std::size_t i = 0; i < n; ++i)
+    {
+      const auto first = adjacent.begin () + static_cast<std::ptrdiff_t> (offset[i]);
+      const auto last = adjacent.begin () + static_cast<std::ptrdiff_t> (offset[i + 1]);
+      std::sort (first, last);
+      const auto length = std::unique (first, last) - first;
+      std::copy (first, first + length, adjacent.begin () + static_cast<std::ptrdiff_t> (kept));
+      offset[i] = kept;
+      kept += static_cast<std::size_t> (length);
+    }
+    offset[n] = kept;
+    adjacent.resize (kept);
+    adjacent.shrink_to_fit ();
+  }
+  auto neighbours = [&] (std::size_t i) {
+    return std::make_pair (adjacent.begin () + static_cast<std::ptrdiff_t> (offset[i]),
+                           adjacent.begin () + static_cast<std::ptrdiff_t> (offset[i + 1]));
+  };
+  auto sure = [&] (std::size_t a, std::size_t b) {
+    const float c = std::abs (facing (a, b));
+    return std::isfinite (c) ? c : 0.0f;
   };
   std::vector<int> group (n, -1);
   std::vector<std::size_t> members;
@@ -392,11 +425,11 @@ void RestrictedDelaunay::orientPoints ()
     std::priority_queue<Entry> queue;  // surest first
     group[seed] = groups;
     members.push_back (seed);
-    for (const auto &[sure, x] : adjacent[seed])
-      queue.push ({sure, x, static_cast<int> (seed)});
+    for (auto [x, last] = neighbours (seed); x != last; ++x)
+      queue.push ({sure (seed, *x), *x, static_cast<int> (seed)});
     while (!queue.empty ())
     {
-      const auto [sure, v, from] = queue.top ();
+      const auto [confidence, v, from] = queue.top ();
       queue.pop ();
       if (group[v] >= 0)
         continue;
@@ -404,9 +437,9 @@ void RestrictedDelaunay::orientPoints ()
       members.push_back (static_cast<std::size_t> (v));
       if (facing (static_cast<std::size_t> (from), static_cast<std::size_t> (v)) < 0.0f)
         point_normal[v] = -point_normal[v];
-      for (const auto &[s, x] : adjacent[v])
-        if (group[x] < 0)
-          queue.push ({s, x, v});
+      for (auto [x, last] = neighbours (v); x != last; ++x)
+        if (group[*x] < 0)
+          queue.push ({sure (v, *x), *x, v});
     }
     Eigen::Vector3d centroid = Eigen::Vector3d::Zero ();
     for (const std::size_t i : members)
@@ -431,8 +464,8 @@ void RestrictedDelaunay::orientPoints ()
     for (std::size_t i = 0; i < n; ++i)
     {
       float sum = 0.0f;
-      for (const auto &[sure, x] : adjacent[i])
-        sum += facing (static_cast<std::size_t> (x), i);
+      for (auto [x, last] = neighbours (i); x != last; ++x)
+        sum += facing (static_cast<std::size_t> (*x), i);
       if (sum < 0.0f)
         turn.push_back (i);
     }
