@@ -52,6 +52,10 @@ constexpr int kOrientingNeighbours = 8;
 // A group of points whose sum n . (p - centroid) is below this share of its sum |p - centroid| bounds no volume
 // to face out of (a flat patch: 0; a closed surface: about 1; a hemisphere: 0.8).
 constexpr double kSettledVolume = 0.1;
+// Nearest points farther apart than this many sample spacings are not joined in the orienting graph, and its
+// groups of fewer points than this are clumps of outliers, not surface.
+constexpr float kDetachedSpacings = 12.0f;
+constexpr std::size_t kMinGroupPoints = 16;
 // The nearest vertices looked up for each point.
 constexpr int kNearestVertices = 8;
 // Shrunk points whose tangent planes decide a circumcentre's side, found within this slack of the nearest
@@ -217,6 +221,7 @@ private:
   std::vector<float> vote;               // the label's evidence, in [-1, 1]: negative inside
   std::vector<Eigen::Vector3f> point_normal;  // per point, oriented (orientPoints)
   std::vector<int> point_group;          // per point, its connected group of the orienting graph
+  std::vector<std::size_t> group_size;   // per group, its points
   std::vector<char> group_settled;       // per group, whether the volume it bounds decided its facing
   std::vector<int> vertex_ids;           // DT vertex of each row of the nearest-vertex search
   std::vector<int> point_vertex;         // per point, its kNearestVertices nearest (rows of vertex_ids)
@@ -289,8 +294,45 @@ RestrictedDelaunay::RestrictedDelaunay (const SphereCover &c, const std::vector<
   normal.assign (DelaunayTetrahedralisation::kBoundingVertices, Eigen::Vector3f::Zero ());
   radius.assign (DelaunayTetrahedralisation::kBoundingVertices, 0.0f);
   fill_scale.assign (DelaunayTetrahedralisation::kBoundingVertices, 0.0f);
+  orientPoints ();
+  // Clumps of a few points apart from the rest (outliers the shrink drew together, inside the solid or beside
+  // it) are no surface: their points leave the sample and their spheres make no vertex (measured: 5 points 29
+  // spacings inside a cylinder at 1 % noise and 20 % outliers, whose vertex the surface reached in a spike 0.36
+  // of the diagonal deep).
+  std::vector<char> detached (points.size ());
+  for (std::size_t i = 0; i < points.size (); ++i)
+    detached[i] = group_size[point_group[i]] < kMinGroupPoints;
+  if (std::find (detached.begin (), detached.end (), 0) == detached.end ())
+    std::fill (detached.begin (), detached.end (), 0);  // (a cloud of a few points is all clump: keep it)
+  std::vector<int> near;
   for (const auto &s : spheres)
-    addVertex (s);
+  {
+    sample_index->nearest (cover.points ()[s.centre], 1, near);
+    if (near.empty () || !detached[near[0]])
+      addVertex (s);
+  }
+  if (std::find (detached.begin (), detached.end (), 1) != detached.end ())
+  {
+    std::size_t kept = 0;
+    for (std::size_t i = 0; i < points.size (); ++i)
+      if (!detached[i])
+      {
+        sample[kept] = sample[i];
+        points[kept] = points[i];
+        given_normal[kept] = given_normal[i];
+        point_normal[kept] = point_normal[i];
+        point_group[kept] = point_group[i];
+        ++kept;
+      }
+    for (auto *v : {&points, &given_normal, &point_normal})
+      v->resize (kept);
+    sample.resize (kept);
+    point_group.resize (kept);
+    sample_xyz.clear ();
+    for (const auto &p : points)
+      sample_xyz.insert (sample_xyz.end (), {p.x (), p.y (), p.z ()});
+    sample_index = std::make_unique<PointIndex> (sample_xyz);
+  }
 }
 
 int RestrictedDelaunay::boundingCount (int t) const
@@ -362,12 +404,18 @@ void RestrictedDelaunay::orientPoints ()
   };
   // The symmetric graph, compressed rows of neighbours; a pair's confidence |facing| is the same whichever way
   // its normals face.
+  // Pairs farther apart than kDetachedSpacings are none: a clump of outliers beside the surface stays apart.
+  const float longest = kDetachedSpacings * sample_spacing;
+  auto paired = [&] (std::size_t i, int j) {
+    const int other = nearest[i * k + j];
+    return other >= 0 && static_cast<std::size_t> (other) != i && d2[i * k + j] <= longest * longest;
+  };
   std::vector<std::size_t> offset (n + 1, 0);
   for (std::size_t i = 0; i < n; ++i)
     for (int j = 0; j < k; ++j)
     {
       const int other = nearest[i * k + j];
-      if (other >= 0 && static_cast<std::size_t> (other) != i)
+      if (paired (i, j))
       {
         ++offset[i + 1];
         ++offset[other + 1];
@@ -381,7 +429,7 @@ void RestrictedDelaunay::orientPoints ()
       for (int j = 0; j < k; ++j)
       {
         const int other = nearest[i * k + j];
-        if (other >= 0 && static_cast<std::size_t> (other) != i)
+        if (paired (i, j))
         {
           adjacent[end[i]++] = other;
           adjacent[end[other]++] = static_cast<int> (i);
@@ -455,6 +503,7 @@ void RestrictedDelaunay::orientPoints ()
       for (const std::size_t i : members)
         point_normal[i] = -point_normal[i];
     group_settled.push_back (std::abs (volume) >= kSettledVolume * extent);
+    group_size.push_back (members.size ());
     ++groups;
   }
   point_group = std::move (group);
@@ -1922,7 +1971,6 @@ void RestrictedDelaunay::output ()
 
 void RestrictedDelaunay::run ()
 {
-  orientPoints ();
   for (int round = 0;; ++round)
   {
     nearestVertices ();
