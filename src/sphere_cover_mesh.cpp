@@ -49,9 +49,6 @@ constexpr std::size_t kMinOpenSide = 2;
 constexpr std::size_t kSampleMin = 100000, kSamplePerVertex = 32;
 // The nearest points whose pairs orient the points.
 constexpr int kOrientingNeighbours = 8;
-// A group of points whose sum n . (p - centroid) is below this share of its sum |p - centroid| bounds no volume
-// to face out of (a flat patch: 0; a closed surface: about 1; a hemisphere: 0.8).
-constexpr double kSettledVolume = 0.1;
 // Nearest points farther apart than this many sample spacings are not joined in the orienting graph, and its
 // groups of fewer points than this are clumps of outliers, not surface.
 constexpr float kDetachedSpacings = 12.0f;
@@ -222,7 +219,8 @@ private:
   std::vector<Eigen::Vector3f> point_normal;  // per point, oriented (orientPoints)
   std::vector<int> point_group;          // per point, its connected group of the orienting graph
   std::vector<std::size_t> group_size;   // per group, its points
-  std::vector<char> group_settled;       // per group, whether the volume it bounds decided its facing
+  std::vector<double> group_volume;      // per group, sum n . (p - centroid) / sum |p - centroid| (facing out)
+  bool groups_decided = false;           // whether orientNormals has related the groups
   std::vector<int> vertex_ids;           // DT vertex of each row of the nearest-vertex search
   std::vector<int> point_vertex;         // per point, its kNearestVertices nearest (rows of vertex_ids)
   std::vector<float> point_vertex_d2;
@@ -381,7 +379,7 @@ void RestrictedDelaunay::nearestVertices ()
 // (measured: fandisk at tolerance 0.005, 556 vertices; pairs of vertices across its acute edges turned 184 of
 // their normals over, and the labels with them). A few Jacobi rounds then turn a point whose neighbours, weighed
 // by their confidence, say otherwise. Each connected group faces the way that makes the volume it bounds
-// positive, sum n . (p - centroid) > 0: outward on a closed surface, away from the centre on an open scan.
+// positive, sum n . (p - centroid) > 0: outward on a closed surface (orientNormals then relates the groups).
 void RestrictedDelaunay::orientPoints ()
 {
   constexpr int k = kOrientingNeighbours + 1;  // (each point is its own nearest)
@@ -502,7 +500,7 @@ void RestrictedDelaunay::orientPoints ()
     if (volume < 0.0)
       for (const std::size_t i : members)
         point_normal[i] = -point_normal[i];
-    group_settled.push_back (std::abs (volume) >= kSettledVolume * extent);
+    group_volume.push_back (extent > 0.0 ? std::abs (volume) / extent : 0.0);
     group_size.push_back (members.size ());
     ++groups;
   }
@@ -526,10 +524,10 @@ void RestrictedDelaunay::orientPoints ()
 }
 
 // Each vertex faces as the points of its cell (those it is the nearest vertex of), or, with none, as its
-// nearest points; a fill's vertex keeps facing out with its face. A group of points that bounds no volume (a
-// flat open patch: either facing is as good) then faces as the nearest settled group across the shortest
-// Delaunay edge between their vertices (Hoppe's Euclidean spanning tree, which the Delaunay edges hold),
-// surest bridges first, so that pieces of one surface agree.
+// nearest points; a fill's vertex keeps facing out with its face. Then, once, the points' groups are related
+// across the Delaunay edges between their vertices, so that the pieces of one open surface agree (a single
+// range scan falls into dozens of groups at its gaps, and the volume a piece of it bounds says little:
+// measured, ratios -0.27 to 0.09 on test/data/dragonStandRight_0.ply, whose mesh came out in shreds).
 void RestrictedDelaunay::orientNormals ()
 {
   const int n = dt.vertexCount ();
@@ -562,11 +560,15 @@ void RestrictedDelaunay::orientNormals ()
       if (!near.empty ())
         vertex_group[v] = point_group[near[0]];
     }
-  std::vector<char> settled = group_settled;
-  if (std::all_of (settled.begin (), settled.end (), [] (char c) { return c != 0; }))
+  if (groups_decided)
     return;
-  // The shortest edge between each pair of groups, as (length, vertex, vertex).
-  std::map<std::pair<int, int>, std::tuple<double, int, int>> bridge;
+  groups_decided = true;
+  const std::size_t groups = group_size.size ();
+  if (groups < 2)
+    return;
+  // The groups' relative facing across the Delaunay edges between their vertices, the nearer weighing more:
+  // sum w e / sum w, e the pair's sameFacing, w = 1 / length^2.
+  std::unordered_map<std::uint64_t, std::pair<double, double>> between;
   for (int t = 0; t < dt.tetCapacity (); ++t)
     if (dt.alive (t))
       for (int i = 0; i < 4; ++i)
@@ -576,42 +578,43 @@ void RestrictedDelaunay::orientNormals ()
           const int ga = vertex_group[a], gb = vertex_group[b];
           if (ga < 0 || gb < 0 || ga == gb)
             continue;
-          const double length = (dt.position (a) - dt.position (b)).norm ();
-          const auto key = std::minmax (ga, gb);
-          const auto found = bridge.find (key);
-          if (found == bridge.end () || length < std::get<0> (found->second))
-            bridge[key] = {length, a, b};
+          const Eigen::Vector3d d = dt.position (b) - dt.position (a);
+          const double w = 1.0 / std::max (d.squaredNorm (), 1e-300);
+          // (Each edge is seen from every tetrahedron around it: the weights are relative, so it does not matter.)
+          auto &sum = between[edgeKey (std::min (ga, gb), std::max (ga, gb))];
+          sum.first += w * sameFacing (normal[a], normal[b], d.normalized ().cast<float> ());
+          sum.second += w;
         }
-  std::vector<std::vector<std::pair<int, std::tuple<double, int, int>>>> across (settled.size ());
-  for (const auto &[key, edge] : bridge)
+  std::vector<std::vector<std::pair<int, double>>> across (groups);
+  for (const auto &[key, sum] : between)
   {
-    across[key.first].push_back ({key.second, edge});
-    across[key.second].push_back ({key.first, edge});
+    const int a = static_cast<int> (key >> 32), b = static_cast<int> (key & 0xffffffffu);
+    across[a].push_back ({b, sum.first / sum.second});
+    across[b].push_back ({a, sum.first / sum.second});
   }
-  using Entry = std::tuple<double, int, int, int>;  // length, group to decide, its vertex, the settled vertex
-  std::priority_queue<Entry, std::vector<Entry>, std::greater<Entry>> queue;
-  auto offer = [&] (int g) {
-    for (const auto &[h, edge] : across[g])
-      if (!settled[h])
-      {
-        const auto &[length, a, b] = edge;
-        queue.push ({length, h, vertex_group[a] == h ? a : b, vertex_group[a] == h ? b : a});
-      }
-  };
-  for (std::size_t g = 0; g < settled.size (); ++g)
-    if (settled[g])
-      offer (static_cast<int> (g));
-  std::vector<char> turn (settled.size (), 0);
+  for (auto &row : across)
+    std::sort (row.begin (), row.end ());
+  // A tree over the groups, surest first, where each group's own evidence is the volume it bounds (a link to
+  // "outward", through which it keeps the facing orientPoints gave it) and the relations link it to the others:
+  // a closed surface faces out, a flat open patch as its neighbours (a dome beside a patch: the dome's volume
+  // decides), two closed objects side by side each by its own volume (their relation across the gap is nil).
+  std::vector<char> decided (groups, 0), turn (groups, 0);
+  using Entry = std::tuple<double, int, int, double>;  // sureness, group, parent (-1: outward), relation
+  std::priority_queue<Entry> queue;
+  for (std::size_t g = 0; g < groups; ++g)
+    queue.push ({group_volume[g], static_cast<int> (g), -1, 1.0});
   while (!queue.empty ())
   {
-    const auto [length, g, v, w] = queue.top ();
+    const auto [sure, g, parent, relation] = queue.top ();
     queue.pop ();
-    if (settled[g])
+    if (decided[g])
       continue;
-    settled[g] = 1;
-    const Eigen::Vector3f u = (dt.position (w) - dt.position (v)).normalized ().cast<float> ();
-    turn[g] = sameFacing (normal[v], normal[w], u) < 0.0f;
-    offer (g);
+    decided[g] = 1;
+    if (parent >= 0)
+      turn[g] = turn[parent] != (relation < 0.0);
+    for (const auto &[h, r] : across[g])
+      if (!decided[h])
+        queue.push ({std::abs (r), h, g, r});
   }
   for (int v = DelaunayTetrahedralisation::kBoundingVertices; v < n; ++v)
     if (vertex_group[v] >= 0 && turn[vertex_group[v]])
@@ -619,7 +622,6 @@ void RestrictedDelaunay::orientNormals ()
   for (std::size_t i = 0; i < points.size (); ++i)
     if (turn[point_group[i]])
       point_normal[i] = -point_normal[i];
-  group_settled = settled;  // (their points now face as decided: the next rounds keep them)
 }
 
 // Inside or outside: where the circumcentre lies against the tangent planes of the tetrahedron's vertices (its
