@@ -373,21 +373,26 @@ TEST (SphereCoverMesher, RobustnessMatrixSubset)
   // corners, a plate whose faces are 3 % of the diagonal apart, a CAD part, heavy noise with many outliers, the
   // finest and the coarsest tolerance. Each is closed, manifold, one component of the right Euler
   // characteristic, free of self-intersection, and its 99th percentile distance to the truth stays within the
-  // shrunk points' own plus twice the tolerance (times the diagonal).
+  // shrunk points' own plus twice the tolerance (times the diagonal). Fandisk and the plate at 0.005 have
+  // vertices sparser than their features (their normals oriented over the vertices turned a third of them);
+  // the cylinder's seed 2 holds a clump of outliers inside the solid.
   struct Case
   {
     const char *shape;
     double noise, outliers, tolerance;
+    std::uint64_t seed;
   };
-  const Case cases[] = {{"octahedron", 0.005, 0.05, 0.001}, {"plate", 0.005, 0.05, 0.001},
-                        {"fandisk", 0.005, 0.05, 0.0005}, {"torus", 0.01, 0.2, 0.0005},
-                        {"torus", 0.005, 0.05, 0.005},    {"cylinder", 0.01, 0.2, 0.001}};
+  const Case cases[] = {{"octahedron", 0.005, 0.05, 0.001, 1}, {"plate", 0.005, 0.05, 0.001, 1},
+                        {"fandisk", 0.005, 0.05, 0.0005, 1},   {"torus", 0.01, 0.2, 0.0005, 1},
+                        {"torus", 0.005, 0.05, 0.005, 1},      {"cylinder", 0.01, 0.2, 0.001, 1},
+                        {"fandisk", 0.005, 0.05, 0.005, 2},    {"plate", 0.005, 0.05, 0.005, 2},
+                        {"cylinder", 0.01, 0.2, 0.001, 2}};
   for (const auto &c : cases)
   {
     const std::string what = std::string (c.shape) + " noise " + std::to_string (c.noise) + " tolerance " +
-                             std::to_string (c.tolerance);
+                             std::to_string (c.tolerance) + " seed " + std::to_string (c.seed);
     const test::MatrixShape shape = test::matrixShape (c.shape, std::string (BAYESMESH_DATA_DIR) + "/fandisk.off");
-    const MatrixRun run = runMatrixShape (shape, c.noise, c.outliers, c.tolerance);
+    const MatrixRun run = runMatrixShape (shape, c.noise, c.outliers, c.tolerance, c.seed);
     expectValid (run.mesh, shape.euler, what);
     test::EvaluationOptions eo;
     eo.samples = 50000;
