@@ -1364,7 +1364,13 @@ bool RestrictedDelaunay::fillVertex (int triangle, Eigen::Vector3f &vertex) cons
       const Eigen::Vector3d mid = 0.5 * (lo + hi);
       (signedDistance (mid, near) < 0.0 ? lo : hi) = mid;
     }
-    vertex = (0.5 * (lo + hi)).cast<float> ();
+    const Eigen::Vector3d found = 0.5 * (lo + hi);
+    // Farther from the face than the face is large, the zero is the planes of points elsewhere continued
+    // into the gap, not the surface over the hole (measured: spikes from the see-through curl of a single
+    // dragon scan, test/data/dragonStandRight_0.ply).
+    if ((found - centroid).norm () > size)
+      return false;
+    vertex = found.cast<float> ();
     return true;
   };
   if (u >= 0 && !dt.touchesBoundingVertex (t) && !dt.touchesBoundingVertex (u))
