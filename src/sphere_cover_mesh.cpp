@@ -10,7 +10,6 @@
 #include <cmath>
 #include <cstdint>
 #include <limits>
-#include <map>
 #include <numeric>
 #include <queue>
 #include <unordered_map>
@@ -50,7 +49,7 @@ constexpr std::size_t kSampleMin = 100000, kSamplePerVertex = 32;
 // The nearest points whose pairs orient the points.
 constexpr int kOrientingNeighbours = 8;
 // Nearest points farther apart than this many sample spacings are not joined in the orienting graph, and its
-// groups of fewer points than this are clumps of outliers, not surface.
+// groups of fewer points than this, or than kMinClosedFragment of all, are clumps of outliers, not surface.
 constexpr float kDetachedSpacings = 12.0f;
 constexpr std::size_t kMinGroupPoints = 16;
 // The nearest vertices looked up for each point.
@@ -298,8 +297,9 @@ RestrictedDelaunay::RestrictedDelaunay (const SphereCover &c, const std::vector<
   // spacings inside a cylinder at 1 % noise and 20 % outliers, whose vertex the surface reached in a spike 0.36
   // of the diagonal deep).
   std::vector<char> detached (points.size ());
+  const double clump = std::max (static_cast<double> (kMinGroupPoints), kMinClosedFragment * static_cast<double> (points.size ()));
   for (std::size_t i = 0; i < points.size (); ++i)
-    detached[i] = group_size[point_group[i]] < kMinGroupPoints;
+    detached[i] = static_cast<double> (group_size[point_group[i]]) < clump;
   if (std::find (detached.begin (), detached.end (), 0) == detached.end ())
     std::fill (detached.begin (), detached.end (), 0);  // (a cloud of a few points is all clump: keep it)
   std::vector<int> near;
@@ -598,11 +598,13 @@ void RestrictedDelaunay::orientNormals ()
   // "outward", through which it keeps the facing orientPoints gave it) and the relations link it to the others:
   // a closed surface faces out, a flat open patch as its neighbours (a dome beside a patch: the dome's volume
   // decides), two closed objects side by side each by its own volume (their relation across the gap is nil).
+  // Evidence counts as many times as the points behind it (the smaller group's, for a relation): a clump of 26
+  // outliers beside a plate, its volume ratio 0.26 against the plate's 0.17, turned the plate inside out.
   std::vector<char> decided (groups, 0), turn (groups, 0);
   using Entry = std::tuple<double, int, int, double>;  // sureness, group, parent (-1: outward), relation
   std::priority_queue<Entry> queue;
   for (std::size_t g = 0; g < groups; ++g)
-    queue.push ({group_volume[g], static_cast<int> (g), -1, 1.0});
+    queue.push ({group_volume[g] * static_cast<double> (group_size[g]), static_cast<int> (g), -1, 1.0});
   while (!queue.empty ())
   {
     const auto [sure, g, parent, relation] = queue.top ();
@@ -614,7 +616,7 @@ void RestrictedDelaunay::orientNormals ()
       turn[g] = turn[parent] != (relation < 0.0);
     for (const auto &[h, r] : across[g])
       if (!decided[h])
-        queue.push ({std::abs (r), h, g, r});
+        queue.push ({std::abs (r) * static_cast<double> (std::min (group_size[g], group_size[h])), h, g, r});
   }
   for (int v = DelaunayTetrahedralisation::kBoundingVertices; v < n; ++v)
     if (vertex_group[v] >= 0 && turn[vertex_group[v]])
