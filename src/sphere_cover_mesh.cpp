@@ -297,7 +297,8 @@ RestrictedDelaunay::RestrictedDelaunay (const SphereCover &c, const std::vector<
   // spacings inside a cylinder at 1 % noise and 20 % outliers, whose vertex the surface reached in a spike 0.36
   // of the diagonal deep).
   std::vector<char> detached (points.size ());
-  const double clump = std::max (static_cast<double> (kMinGroupPoints), kMinClosedFragment * static_cast<double> (points.size ()));
+  const double clump =
+      std::max (static_cast<double> (kMinGroupPoints), kMinClosedFragment * static_cast<double> (points.size ()));
   for (std::size_t i = 0; i < points.size (); ++i)
     detached[i] = static_cast<double> (group_size[point_group[i]]) < clump;
   if (std::find (detached.begin (), detached.end (), 0) == detached.end ())
@@ -552,6 +553,12 @@ void RestrictedDelaunay::orientNormals ()
     if (facing[v] < 0.0f)
       normal[v] = -normal[v];
   }
+  if (groups_decided)
+    return;
+  groups_decided = true;
+  const std::size_t groups = group_size.size ();
+  if (groups < 2)
+    return;
   std::vector<int> vertex_group (n, -1);
   for (int v = DelaunayTetrahedralisation::kBoundingVertices; v < n; ++v)
     if (fill_scale[v] == 0.0f)
@@ -560,12 +567,6 @@ void RestrictedDelaunay::orientNormals ()
       if (!near.empty ())
         vertex_group[v] = point_group[near[0]];
     }
-  if (groups_decided)
-    return;
-  groups_decided = true;
-  const std::size_t groups = group_size.size ();
-  if (groups < 2)
-    return;
   // The groups' relative facing across the Delaunay edges between their vertices, the nearer weighing more:
   // sum w e / sum w, e the pair's sameFacing, w = 1 / length^2.
   std::unordered_map<std::uint64_t, std::pair<double, double>> between;

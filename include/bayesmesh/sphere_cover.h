@@ -117,10 +117,11 @@ struct CoverMesh
 /** Connects the cover's vertices into a triangle mesh (paper section 5), valid by construction.
   *
   * The vertices are tetrahedralised (Delaunay, exactly); their normals face as the shrunk points of their
-  * cells, oriented over the points' nearest-neighbour graph, and each tetrahedron is inside or outside the surface as its circumcentre (its dual Voronoi
-  * vertex) lies behind or in front of its vertices' tangent planes. The mesh is the boundary between inside and
-  * outside tetrahedra: closed, consistently oriented and free of self-intersections because its faces are
-  * Delaunay faces, i.e. the restricted Delaunay triangulation of the vertices. Where that boundary is not a
+  * cells, oriented over the points' nearest-neighbour graph, and each tetrahedron is inside or outside the
+  * surface as its circumcentre (its dual Voronoi vertex) lies behind or in front of its vertices' tangent planes.
+  * The mesh is the boundary between inside and outside tetrahedra: closed, consistently oriented and free of
+  * self-intersections because its faces are Delaunay faces, i.e. the restricted Delaunay triangulation of the
+  * vertices. Where that boundary is not a
   * manifold (an edge with four faces, a vertex whose faces make two fans) the labels of the cheapest
   * tetrahedra around the vertex change, the 1-rings of (16)-(18) deciding among the candidates (normal
   * deviation D >= 0.8, then fairness). Where shrunk points lie farther than the tolerance allows from the mesh
