@@ -141,6 +141,7 @@ int main (int argc, char **argv)
       {"-mls", "0|1", "with -accuracy: also PCL's MovingLeastSquares (order 2, radius 6 x the mean spacing) on the "
                       "density filter's output, the shrink's input, and its distance to the truth", "0"},
       {"-k", "K", "the shrink's neighbours, 0 = from the measured noise", "0"},
+      {"-tolerance", "T", "the mesher's error tolerance, times the bounding-box diagonal", "0.002"},
       {"-fandisk", "PATH", "the fandisk mesh, for -shape fandisk", "test/data/fandisk.off"},
   };
   for (auto o : app::syntheticOptions ("1000000", "0.01", "0.1"))
@@ -165,6 +166,9 @@ int main (int argc, char **argv)
     if (stages != "filter" && stages != "shrink" && stages != "mesh")
       throw std::runtime_error ("-stages takes filter, shrink or mesh");
     const int threads = args.integer ("-threads", 0);
+    const double tolerance = args.number ("-tolerance", 0.002);
+    if (!(tolerance > 0.0))
+      throw std::runtime_error ("-tolerance must be positive");
 
     auto cloud = std::make_shared<pcl::PointCloud<pcl::PointXYZ>> ();
     std::string source;
@@ -272,6 +276,7 @@ int main (int argc, char **argv)
         app::Stopwatch mesh_watch;
         SphereCoverMesher<PointWeighted> mesher;
         mesher.setNumberOfThreads (threads);
+        mesher.setErrorTolerance (tolerance);
         mesher.setInputCloud (shrunk);
         pcl::PointCloud<PointWeighted> vertices;
         std::vector<pcl::Vertices> polygons;
@@ -280,6 +285,13 @@ int main (int argc, char **argv)
         std::printf ("mesh             %.3f s (%.2f kNN): %zu spheres, %zu vertices, %zu triangles, %zu holes "
                      "filled, %zu left\n", mesh_seconds, mesh_seconds / knn, mesher.getNumberOfSpheres (),
                      vertices.size (), polygons.size (), mesher.getHolesFilled (), mesher.getHolesLeft ());
+        const auto &mt = mesher.getTimings ();
+        const auto &c = mt.connect;
+        std::printf ("  of which: cover's search structures %.3f s, spheres %.3f s, connectivity setup %.3f s; over %d "
+                     "rounds: nearest vertices and normals %.3f s, labels %.3f s, manifold %.3f s, distances %.3f "
+                     "s, refinement %.3f s; open borders, creases, output %.3f s\n",
+                     mt.cover_setup, mt.spheres, c.setup, c.rounds, c.orient, c.label, c.manifold, c.measure,
+                     c.refine, c.finish);
         std::printf ("  peak during the mesher %s, %s above what the process held before it\n",
                      app::formatBytes (app::peakMemoryBytes ()).c_str (),
                      app::formatBytes (app::peakMemoryBytes () - held).c_str ());

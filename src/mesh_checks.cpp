@@ -1,8 +1,12 @@
 #include <bayesmesh/mesh_checks.h>
+#include <bayesmesh/neighbours.h>
 
 #include <Eigen/Geometry>
 
 #include <algorithm>
+#include <array>
+#include <cmath>
+#include <limits>
 #include <cstdint>
 #include <numeric>
 #include <unordered_map>
@@ -30,15 +34,18 @@ bool trianglesIntersect (const std::array<Eigen::Vector3d, 3> &a, const std::arr
 {
   const Eigen::Vector3d ea[3] = {a[1] - a[0], a[2] - a[1], a[0] - a[2]};
   const Eigen::Vector3d eb[3] = {b[1] - b[0], b[2] - b[1], b[0] - b[2]};
-  std::vector<Eigen::Vector3d> axes = {ea[0].cross (ea[1]), eb[0].cross (eb[1])};
+  std::array<Eigen::Vector3d, 17> axes;
+  axes[0] = ea[0].cross (ea[1]);
+  axes[1] = eb[0].cross (eb[1]);
+  int count = 2;
   for (const auto &x : ea)
     for (const auto &y : eb)
-      axes.push_back (x.cross (y));
+      axes[count++] = x.cross (y);
   // Edge normals within each triangle's plane: the axes that separate coplanar triangles.
   for (const auto &x : ea)
-    axes.push_back (axes[0].cross (x));
+    axes[count++] = axes[0].cross (x);
   for (const auto &y : eb)
-    axes.push_back (axes[1].cross (y));
+    axes[count++] = axes[1].cross (y);
   const double scale = std::max ({ea[0].norm (), ea[1].norm (), ea[2].norm (), eb[0].norm (), eb[1].norm (), eb[2].norm ()});
   for (const auto &axis : axes)
   {
@@ -68,41 +75,96 @@ std::size_t countSelfIntersections (const std::vector<Eigen::Vector3f> &v, const
 }
 
 std::vector<std::pair<std::size_t, std::size_t>> findSelfIntersections (const std::vector<Eigen::Vector3f> &v,
-                                                                      const std::vector<std::array<int, 3>> &triangles)
+                                                                      const std::vector<std::array<int, 3>> &triangles,
+                                                                      const std::vector<char> &only, int threads)
 {
-  // Bounding boxes sorted along x; only pairs whose boxes overlap are tested.
+  // A uniform grid of cells about as large as a triangle's bounding box: each triangle is listed in the cells
+  // its box meets, and only triangles sharing a cell are tested (linear in the triangles, where a sweep along
+  // one axis tests every pair in a slab across the whole mesh).
   struct Box
   {
     Eigen::Vector3f lo, hi;
-    std::size_t t;
   };
-  std::vector<Box> boxes;
-  for (std::size_t t = 0; t < triangles.size (); ++t)
+  const std::size_t count = triangles.size ();
+  std::vector<std::pair<std::size_t, std::size_t>> pairs;
+  if (count < 2)
+    return pairs;
+  std::vector<Box> boxes (count);
+  Eigen::Vector3f lo = Eigen::Vector3f::Constant (std::numeric_limits<float>::infinity ()), hi = -lo;
+  double extent = 0.0;
+  for (std::size_t t = 0; t < count; ++t)
   {
     const auto &tri = triangles[t];
-    boxes.push_back ({v[tri[0]].cwiseMin (v[tri[1]]).cwiseMin (v[tri[2]]), v[tri[0]].cwiseMax (v[tri[1]]).cwiseMax (v[tri[2]]), t});
+    boxes[t] = {v[tri[0]].cwiseMin (v[tri[1]]).cwiseMin (v[tri[2]]), v[tri[0]].cwiseMax (v[tri[1]]).cwiseMax (v[tri[2]])};
+    lo = lo.cwiseMin (boxes[t].lo);
+    hi = hi.cwiseMax (boxes[t].hi);
+    extent += (boxes[t].hi - boxes[t].lo).maxCoeff ();
   }
-  std::sort (boxes.begin (), boxes.end (), [] (const Box &a, const Box &b) { return a.lo.x () < b.lo.x (); });
-  std::vector<std::pair<std::size_t, std::size_t>> pairs;
-  for (std::size_t i = 0; i < boxes.size (); ++i)
-    for (std::size_t j = i + 1; j < boxes.size () && boxes[j].lo.x () <= boxes[i].hi.x (); ++j)
+  // Cells no smaller than the mean box, nor so small that the grid has more than about 2^20 per axis.
+  const float cell = std::max ({static_cast<float> (extent / static_cast<double> (count)),
+                                (hi - lo).maxCoeff () * 1e-6f, std::numeric_limits<float>::min ()});
+  auto cellOf = [&] (const Eigen::Vector3f &p) {
+    return ((p - lo) / cell).array ().floor ().cast<std::int64_t> ().cwiseMax (0).cwiseMin ((1 << 20) - 1).eval ();
+  };
+  auto keyOf = [] (std::int64_t x, std::int64_t y, std::int64_t z) {
+    return static_cast<std::uint64_t> (x) << 40 | static_cast<std::uint64_t> (y) << 20 | static_cast<std::uint64_t> (z);
+  };
+  std::vector<std::pair<std::uint64_t, std::uint32_t>> entries;  // (cell, triangle)
+  for (std::size_t t = 0; t < count; ++t)
+  {
+    const auto a = cellOf (boxes[t].lo), b = cellOf (boxes[t].hi);
+    for (std::int64_t x = a[0]; x <= b[0]; ++x)
+      for (std::int64_t y = a[1]; y <= b[1]; ++y)
+        for (std::int64_t z = a[2]; z <= b[2]; ++z)
+          entries.push_back ({keyOf (x, y, z), static_cast<std::uint32_t> (t)});
+  }
+  std::sort (entries.begin (), entries.end ());
+  auto tested = [&] (std::size_t t) { return only.empty () || only[t]; };
+#pragma omp parallel num_threads(threadCount (threads))
+  {
+    std::vector<std::pair<std::size_t, std::size_t>> found;
+#pragma omp for schedule(dynamic, 256)
+    for (long long ti = 0; ti < static_cast<long long> (count); ++ti)
     {
-      const Box &a = boxes[i], &b = boxes[j];
-      if ((a.lo.array () > b.hi.array ()).any () || (b.lo.array () > a.hi.array ()).any ())
+      const std::size_t t = static_cast<std::size_t> (ti);
+      if (!tested (t))
         continue;
-      const auto &ta = triangles[a.t], &tb = triangles[b.t];
-      bool shared = false;
-      for (const int x : ta)
-        for (const int y : tb)
-          shared = shared || x == y;
-      if (shared)
-        continue;
-      const std::array<Eigen::Vector3d, 3> pa = {v[ta[0]].cast<double> (), v[ta[1]].cast<double> (), v[ta[2]].cast<double> ()};
-      const std::array<Eigen::Vector3d, 3> pb = {v[tb[0]].cast<double> (), v[tb[1]].cast<double> (), v[tb[2]].cast<double> ()};
-      if (trianglesIntersect (pa, pb))
-        pairs.emplace_back (std::min (a.t, b.t), std::max (a.t, b.t));
+      const Box &a = boxes[t];
+      const auto &ta = triangles[t];
+      const auto c0 = cellOf (a.lo), c1 = cellOf (a.hi);
+      for (std::int64_t x = c0[0]; x <= c1[0]; ++x)
+        for (std::int64_t y = c0[1]; y <= c1[1]; ++y)
+          for (std::int64_t z = c0[2]; z <= c1[2]; ++z)
+          {
+            const std::uint64_t k = keyOf (x, y, z);
+            for (auto it = std::lower_bound (entries.begin (), entries.end (), std::make_pair (k, std::uint32_t (0)));
+                 it != entries.end () && it->first == k; ++it)
+            {
+              const std::size_t u = it->second;
+              if (u == t || (u < t && tested (u)))
+                continue;  // (each pair once, from its smaller tested triangle; repeats across cells go below)
+              const Box &b = boxes[u];
+              if ((a.lo.array () > b.hi.array ()).any () || (b.lo.array () > a.hi.array ()).any ())
+                continue;
+              const auto &tb = triangles[u];
+              bool shared = false;
+              for (const int i : ta)
+                for (const int j : tb)
+                  shared = shared || i == j;
+              if (shared)
+                continue;
+              const std::array<Eigen::Vector3d, 3> pa = {v[ta[0]].cast<double> (), v[ta[1]].cast<double> (), v[ta[2]].cast<double> ()};
+              const std::array<Eigen::Vector3d, 3> pb = {v[tb[0]].cast<double> (), v[tb[1]].cast<double> (), v[tb[2]].cast<double> ()};
+              if (trianglesIntersect (pa, pb))
+                found.emplace_back (std::min (t, u), std::max (t, u));
+            }
+          }
     }
+#pragma omp critical
+    pairs.insert (pairs.end (), found.begin (), found.end ());
+  }
   std::sort (pairs.begin (), pairs.end ());
+  pairs.erase (std::unique (pairs.begin (), pairs.end ()), pairs.end ());
   return pairs;
 }
 

@@ -1,4 +1,5 @@
 #include <bayesmesh/mesh_sharpening.h>
+#include <bayesmesh/neighbours.h>
 
 #include <Eigen/Geometry>
 
@@ -50,6 +51,7 @@ std::vector<Vector> filteredNormals (const std::vector<Vector> &v, const std::ve
   for (std::size_t f = 0; f < count; ++f)
     n[f] = unitNormal (v, t[f], &area[f]);
   std::vector<std::vector<int>> around (count);
+#pragma omp parallel for schedule(static) num_threads(threadCount (o.threads))
   for (std::size_t f = 0; f < count; ++f)
   {
     for (const int i : t[f])
@@ -62,6 +64,7 @@ std::vector<Vector> filteredNormals (const std::vector<Vector> &v, const std::ve
   std::vector<Vector> next (count);
   for (int it = 0; it < o.normal_iterations; ++it)
   {
+#pragma omp parallel for schedule(static) num_threads(threadCount (o.threads))
     for (std::size_t f = 0; f < count; ++f)
     {
       Vector sum = area[f] * n[f];
@@ -104,6 +107,7 @@ void fitCreaseVertices (std::vector<Vector> &v, const std::vector<Triangle> &t,
   std::vector<Vector> next (v.size ());
   for (int it = 0; it < iterations; ++it)
   {
+#pragma omp parallel for schedule(static) num_threads(threadCount (o.threads))
     for (std::size_t i = 0; i < v.size (); ++i)
     {
       next[i] = v[i];

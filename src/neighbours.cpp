@@ -511,6 +511,33 @@ PointIndex::~PointIndex () = default;
 
 std::size_t PointIndex::size () const { return tree_->data.rows; }
 
+// Single queries go to the tree's findNeighbors directly: FLANN's knnSearch and radiusSearch open an OpenMP
+// region for every call, which inside our own parallel loops cost more than the search (measured: a third of
+// the mesher's time on the merged dragon scans in libgomp and the kernel's futex calls).
+namespace {
+
+template <typename ResultSet>
+void collect (const flann::KDTreeSingleIndex<flann::L2_Simple<float>> &index, ResultSet &result,
+              const Eigen::Vector3f &query, float slack, bool sorted, std::vector<int> &indices,
+              std::vector<float> *sq_distances)
+{
+  const float q[3] = {query.x (), query.y (), query.z ()};
+  flann::SearchParams params (flann::FLANN_CHECKS_UNLIMITED, slack);
+  index.findNeighbors (result, q, params);
+  const std::size_t n = result.size ();
+  thread_local std::vector<std::size_t> found;
+  thread_local std::vector<float> d2;
+  found.resize (n);
+  d2.resize (n);
+  if (n > 0)
+    result.copy (found.data (), d2.data (), n, sorted);
+  indices.assign (found.begin (), found.end ());
+  if (sq_distances)
+    sq_distances->assign (d2.begin (), d2.end ());
+}
+
+}  // namespace
+
 void PointIndex::within (const Eigen::Vector3f &query, float radius, std::vector<int> &indices,
                          std::vector<float> &sq_distances) const
 {
@@ -518,14 +545,8 @@ void PointIndex::within (const Eigen::Vector3f &query, float radius, std::vector
   sq_distances.clear ();
   if (tree_->data.rows == 0)
     return;
-  float q[3] = {query.x (), query.y (), query.z ()};
-  std::vector<std::vector<int>> idx (1);
-  std::vector<std::vector<float>> dist (1);
-  flann::SearchParams params (flann::FLANN_CHECKS_UNLIMITED);
-  params.sorted = false;
-  tree_->index.radiusSearch (flann::Matrix<float> (q, 1, 3), idx, dist, radius * radius, params);
-  indices.swap (idx[0]);
-  sq_distances.swap (dist[0]);
+  flann::RadiusResultSet<float> result (radius * radius);
+  collect (tree_->index, result, query, 0.0f, false, indices, &sq_distances);
 }
 
 void PointIndex::nearest (const Eigen::Vector3f &query, int k, std::vector<int> &indices, float slack) const
@@ -534,13 +555,8 @@ void PointIndex::nearest (const Eigen::Vector3f &query, int k, std::vector<int> 
   k = static_cast<int> (std::min<std::size_t> (static_cast<std::size_t> (std::max (k, 0)), tree_->data.rows));
   if (k == 0)
     return;
-  float q[3] = {query.x (), query.y (), query.z ()};
-  indices.resize (static_cast<std::size_t> (k));
-  std::vector<float> d2 (static_cast<std::size_t> (k));
-  flann::Matrix<int> found (indices.data (), 1, static_cast<std::size_t> (k));
-  flann::Matrix<float> distances (d2.data (), 1, static_cast<std::size_t> (k));
-  flann::SearchParams params (flann::FLANN_CHECKS_UNLIMITED, slack);
-  tree_->index.knnSearch (flann::Matrix<float> (q, 1, 3), found, distances, static_cast<std::size_t> (k), params);
+  flann::KNNSimpleResultSet<float> result (static_cast<std::size_t> (k));
+  collect (tree_->index, result, query, slack, true, indices, nullptr);
 }
 
 void PointIndex::nearestWithin (const Eigen::Vector3f &query, int k, float radius, std::vector<int> &indices,
@@ -549,14 +565,8 @@ void PointIndex::nearestWithin (const Eigen::Vector3f &query, int k, float radiu
   indices.clear ();
   if (tree_->data.rows == 0 || k <= 0)
     return;
-  float q[3] = {query.x (), query.y (), query.z ()};
-  std::vector<std::vector<int>> idx (1);
-  std::vector<std::vector<float>> dist (1);
-  flann::SearchParams params (flann::FLANN_CHECKS_UNLIMITED, slack);
-  params.max_neighbors = k;
-  params.sorted = true;
-  tree_->index.radiusSearch (flann::Matrix<float> (q, 1, 3), idx, dist, radius * radius, params);
-  indices.swap (idx[0]);
+  flann::KNNRadiusResultSet<float> result (radius * radius, static_cast<std::size_t> (k));
+  collect (tree_->index, result, query, slack, true, indices, nullptr);
 }
 
 void nearestTargets (const std::vector<float> &targets, const std::vector<float> &queries, int k, int threads,

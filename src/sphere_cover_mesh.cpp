@@ -7,6 +7,7 @@
 #include <Eigen/Geometry>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdint>
 #include <limits>
@@ -215,6 +216,21 @@ private:
   std::vector<std::uint8_t> flips;
   std::vector<float> cost;               // of changing a tetrahedron's label
   std::vector<float> vote;               // the label's evidence, in [-1, 1]: negative inside
+  struct PointVote
+  {
+    std::array<int, 4> corners;          // the tetrahedron it was found for
+    double f;                            // the nearest points' mean signed distance at the circumcentre (NaN: none)
+    double size;                         // on the hull: the distance that makes it sure (0: none)
+  };
+  std::vector<PointVote> point_votes;    // per tetrahedron slot, kept across refinement rounds
+  struct CornersHash
+  {
+    std::size_t operator() (const std::pair<std::uint64_t, int> &k) const
+    {
+      return std::hash<std::uint64_t> () (k.first * 0x9E3779B97F4A7C15ull ^ static_cast<std::uint64_t> (k.second));
+    }
+  };
+  std::unordered_map<std::pair<std::uint64_t, int>, char, CornersHash> face_sampled;  // by sorted corners
   std::vector<Eigen::Vector3f> point_normal;  // per point, oriented (orientPoints)
   std::vector<int> point_group;          // per point, its connected group of the orienting graph
   std::vector<std::size_t> group_size;   // per group, its points
@@ -359,19 +375,53 @@ int RestrictedDelaunay::addVertex (const CoverSphere &s)
 // orientation.
 void RestrictedDelaunay::nearestVertices ()
 {
+  // Vertices are only ever added (rows of vertex_ids in id order): after the first round only the new ones
+  // are searched, each point's nearest among them within its kNearestVertices-th distance merged into its row.
+  const int first_new = DelaunayTetrahedralisation::kBoundingVertices + static_cast<int> (vertex_ids.size ());
   std::vector<float> xyz;
-  vertex_ids.clear ();
-  for (int v = DelaunayTetrahedralisation::kBoundingVertices; v < dt.vertexCount (); ++v)
+  for (int v = first_new; v < dt.vertexCount (); ++v)
   {
     const Eigen::Vector3f p = dt.position (v).cast<float> ();
     xyz.insert (xyz.end (), {p.x (), p.y (), p.z ()});
     vertex_ids.push_back (v);
   }
-  std::vector<float> query;
-  query.reserve (3 * points.size ());
-  for (const auto &p : points)
-    query.insert (query.end (), {p.x (), p.y (), p.z ()});
-  nearestTargets (xyz, query, kNearestVertices, o.threads, point_vertex, point_vertex_d2);
+  if (xyz.empty ())
+    return;
+  if (point_vertex.empty ())
+  {
+    std::vector<float> query;
+    query.reserve (3 * points.size ());
+    for (const auto &p : points)
+      query.insert (query.end (), {p.x (), p.y (), p.z ()});
+    nearestTargets (xyz, query, kNearestVertices, o.threads, point_vertex, point_vertex_d2);
+    return;
+  }
+  const PointIndex added (xyz);
+  const int first_row = first_new - DelaunayTetrahedralisation::kBoundingVertices;
+#pragma omp parallel for schedule(static) num_threads(threadCount (o.threads))
+  for (std::size_t i = 0; i < points.size (); ++i)
+  {
+    thread_local std::vector<int> near;
+    int *row = &point_vertex[i * kNearestVertices];
+    float *d2 = &point_vertex_d2[i * kNearestVertices];
+    const float worst = d2[kNearestVertices - 1];
+    added.nearestWithin (points[i], kNearestVertices, std::isfinite (worst) ? std::sqrt (worst) : 3e38f, near);
+    if (near.empty ())
+      continue;
+    std::pair<float, int> merged[2 * kNearestVertices];
+    int count = 0;
+    for (int j = 0; j < kNearestVertices; ++j)
+      if (row[j] >= 0)
+        merged[count++] = {d2[j], row[j]};
+    for (const int j : near)
+      merged[count++] = {(dt.position (first_new + j).cast<float> () - points[i]).squaredNorm (), first_row + j};
+    std::sort (merged, merged + count);
+    for (int j = 0; j < kNearestVertices; ++j)
+    {
+      row[j] = j < count ? merged[j].second : -1;
+      d2[j] = j < count ? merged[j].first : std::numeric_limits<float>::infinity ();
+    }
+  }
 }
 
 // Hoppe's orientation over the shrunk points themselves: a spanning tree of their k-nearest graph that takes
@@ -652,6 +702,7 @@ void RestrictedDelaunay::label ()
   cost.assign (m, 0.0f);
   vote.assign (m, 0.0f);
   star_mark.assign (m, -1);
+  point_votes.resize (m, PointVote{{-1, -1, -1, -1}, 0.0, 0.0});
 #pragma omp parallel for schedule(static) num_threads(threadCount (o.threads))
   for (int t = 0; t < m; ++t)
   {
@@ -690,27 +741,42 @@ void RestrictedDelaunay::label ()
     // mesh against 1.1 %). Beyond a few spheres' reach of every point (deep inside or outside, where a
     // nearest-point search would visit most of the points) the vertices' planes, which are those of the
     // nearest vertices, decide.
-    const float reach = 2.0f * std::max ({radius[q[0]], radius[q[1]], radius[q[2]], radius[q[3]]});
-    if (c.allFinite () && bounding == 0)
+    // The points' verdict depends on the tetrahedron's corners only (the points and their normals are fixed):
+    // a tetrahedron that a refinement round left as it was keeps it (the nearest-point searches are most of
+    // the labelling's time).
+    PointVote &known = point_votes[t];
+    if (known.corners != q)
     {
-      sample_index->nearestWithin (c.cast<float> (), kVoters, reach, near, kVoterSlack);
-      if (!near.empty ())
+      known = PointVote{q, std::numeric_limits<double>::quiet_NaN (), 0.0};
+      const float reach = 2.0f * std::max ({radius[q[0]], radius[q[1]], radius[q[2]], radius[q[3]]});
+      if (c.allFinite () && bounding == 0)
       {
-        double sum = 0.0;
-        for (const int j : near)
-          sum += point_normal[j].cast<double> ().dot (c - points[j].cast<double> ());
-        f = sum / static_cast<double> (near.size ()) * count;
+        sample_index->nearestWithin (c.cast<float> (), kVoters, reach, near, kVoterSlack);
+        if (!near.empty ())
+        {
+          double sum = 0.0;
+          for (const int j : near)
+            sum += point_normal[j].cast<double> ().dot (c - points[j].cast<double> ());
+          known.f = sum / static_cast<double> (near.size ());
+        }
+      }
+      if (bounding > 0 && c.allFinite ())
+      {
+        // Far out, where the circumcentre of a tetrahedron on the hull lies: the points nearest to where it
+        // leaves the points' box decide, sure in proportion to the distance (a corner vertex's own plane, as at
+        // an octahedron's tips, let the inside reach the bounding vertices).
+        const Eigen::Vector3d q = c.cwiseMax (box_lo).cwiseMin (box_hi);
+        known.f = signedDistance (c, near);
+        known.size = near.empty () ? 0.0 : std::max ((q - points[near[0]].cast<double> ()).norm (), 1e-300);
       }
     }
+    if (bounding == 0 && !std::isnan (known.f))
+      f = known.f * count;
     double size = count * std::max (circumradius, 1e-300);
     if (bounding > 0 && c.allFinite ())
     {
-      // Far out, where the circumcentre of a tetrahedron on the hull lies: the points nearest to where it
-      // leaves the points' box decide, sure in proportion to the distance (a corner vertex's own plane, as at an
-      // octahedron's tips, let the inside reach the bounding vertices).
-      const Eigen::Vector3d q = c.cwiseMax (box_lo).cwiseMin (box_hi);
-      f = signedDistance (c, near);
-      size = near.empty () ? size : std::max ((q - points[near[0]].cast<double> ()).norm (), 1e-300);
+      f = known.f;
+      size = known.size > 0.0 ? known.size : size;
     }
     inside[t] = f < 0.0;
     vote[t] = static_cast<float> (f / size);
@@ -1275,26 +1341,53 @@ void RestrictedDelaunay::extract ()
 void RestrictedDelaunay::measure ()
 {
   const int n = dt.vertexCount ();
-  const std::vector<std::vector<int>> faces_of = facesOfVertices (tris, n);
+  // The faces of each vertex as compressed rows (first[v] .. first[v + 1] of face_list).
+  std::vector<int> first (n + 1, 0), face_list (3 * tris.size ());
+  for (const Triangle &t : tris)
+    for (const int v : t)
+      ++first[v + 1];
+  std::partial_sum (first.begin (), first.end (), first.begin ());
+  {
+    std::vector<int> at (first.begin (), first.end () - 1);
+    for (std::size_t t = 0; t < tris.size (); ++t)
+      for (const int v : tris[t])
+        face_list[at[v]++] = static_cast<int> (t);
+  }
   const std::size_t count = points.size ();
   point_distance.assign (count, std::numeric_limits<float>::infinity ());
   point_triangle.assign (count, -1);
+  // Each triangle's bounding sphere (its centroid and farthest corner): a triangle whose sphere lies farther
+  // than the best distance yet cannot be nearer, and most of the neighbouring vertices' faces are skipped so.
+  std::vector<Eigen::Vector4d> bound (tris.size ());
+  for (std::size_t t = 0; t < tris.size (); ++t)
+  {
+    const Eigen::Vector3d a = dt.position (tris[t][0]), b = dt.position (tris[t][1]), c = dt.position (tris[t][2]);
+    const Eigen::Vector3d centroid = (a + b + c) / 3.0;
+    const double r = std::sqrt (std::max ({(a - centroid).squaredNorm (), (b - centroid).squaredNorm (),
+                                           (c - centroid).squaredNorm ()}));
+    bound[t] << centroid, r * (1.0 + 1e-9) + 1e-12;  // (rounding: never skip a triangle that could tie)
+  }
   // The triangles of given vertices, nearest first.
   auto nearestTriangle = [&] (std::size_t i, const int *vertices, int k) {
     const Eigen::Vector3d p = points[i].cast<double> ();
-    double best = std::numeric_limits<double>::infinity ();
+    double best = std::numeric_limits<double>::infinity (), best_root = best;
     int best_t = -1;
     for (int j = 0; j < k; ++j)
     {
       if (vertices[j] < 0)
         continue;
-      for (const int t : faces_of[vertices[j]])
+      for (int at = first[vertices[j]]; at < first[vertices[j] + 1]; ++at)
       {
+        const int t = face_list[at];
+        const double reach = bound[t][3] + best_root;  // (beyond it the whole triangle is farther than best)
+        if ((p - bound[t].head<3> ()).squaredNorm () > reach * reach)
+          continue;
         const double d = squaredDistanceToTriangle (p, dt.position (tris[t][0]), dt.position (tris[t][1]),
                                                     dt.position (tris[t][2]));
         if (d < best || (d == best && t < best_t))
         {
           best = d;
+          best_root = std::sqrt (d);
           best_t = t;
         }
       }
@@ -1324,7 +1417,7 @@ void RestrictedDelaunay::measure ()
   std::vector<int> used;
   std::vector<float> xyz, query;
   for (int v = 0; v < n; ++v)
-    if (!faces_of[v].empty ())
+    if (first[v + 1] > first[v])
     {
       used.push_back (v);
       const Eigen::Vector3f p = dt.position (v).cast<float> ();
@@ -1554,11 +1647,25 @@ void RestrictedDelaunay::classifyUnsampled ()
   // four at least (a fan across a hole has points along one edge only), near being as near as a vertex may lie
   // to its points (a sharp edge's faces lie off the shrink's rounding of it).
   const std::size_t count = tris.size ();
-  std::vector<char> supported (count, 0);
+  std::vector<char> supported (count, 2);  // 2: not known yet
   const float support = std::max (far, cover.reach ());
+  // Whether a face is sampled depends on its corners only, which never move: a face the last round had
+  // keeps its answer.
+  auto cornersKey = [] (Triangle t) {
+    std::sort (t.begin (), t.end ());
+    return std::make_pair (static_cast<std::uint64_t> (t[0]) << 32 | static_cast<std::uint32_t> (t[1]), t[2]);
+  };
+  for (std::size_t t = 0; t < count; ++t)
+  {
+    const auto known = face_sampled.find (cornersKey (tris[t]));
+    if (known != face_sampled.end ())
+      supported[t] = known->second;
+  }
 #pragma omp parallel for schedule(static) num_threads(threadCount (o.threads))
   for (std::size_t t = 0; t < count; ++t)
   {
+    if (supported[t] != 2)
+      continue;
     thread_local std::vector<int> near;
     const Eigen::Vector3f a = dt.position (tris[t][0]).cast<float> (), b = dt.position (tris[t][1]).cast<float> (),
                           c = dt.position (tris[t][2]).cast<float> ();
@@ -1571,6 +1678,8 @@ void RestrictedDelaunay::classifyUnsampled ()
     }
     supported[t] = near_points >= 2;
   }
+  for (std::size_t t = 0; t < count; ++t)
+    face_sampled.emplace (cornersKey (tris[t]), supported[t]);
   std::vector<char> needed (count, 0);
   for (std::size_t i = 0; i < points.size (); ++i)
     if (point_triangle[i] >= 0 && point_distance[i] <= far)
@@ -1799,7 +1908,9 @@ void RestrictedDelaunay::sharpen ()
     return;
   std::vector<Triangle> sharpened = tris;
   std::vector<Eigen::Vector3f> moved = vertex_out;
-  sharpenCreases (moved, sharpened);
+  CreaseSharpeningOptions crease_options;
+  crease_options.threads = o.threads;
+  sharpenCreases (moved, sharpened, crease_options);
   // A vertex moved away from the points it stands for (a coarse mesh of a smooth part has false creases,
   // measured: a torus's vertices pulled 0.15 of the diagonal into its hole) goes back, as the cover would never
   // have put it there.
@@ -1863,9 +1974,17 @@ void RestrictedDelaunay::sharpen ()
   };
   indexEdges ();
   auto changed = [&] (std::size_t t) { return sharpened[t] != tris[t]; };
+  // The surface before is free of cuts (its faces are Delaunay faces): only moved or flipped triangles can cut.
+  auto cuts = [&] {
+    std::vector<char> touched (sharpened.size (), 0);
+    for (std::size_t t = 0; t < sharpened.size (); ++t)
+      for (const int v : sharpened[t])
+        touched[t] = touched[t] || changed (t) || moved[v] != vertex_out[v];
+    return findSelfIntersections (moved, sharpened, touched, o.threads);
+  };
   for (int round = 0; round < 8; ++round)
   {
-    const auto pairs = findSelfIntersections (moved, sharpened);
+    const auto pairs = cuts ();
     if (pairs.empty ())
     {
       if (sameBorders (tris, sharpened))
@@ -1912,7 +2031,7 @@ void RestrictedDelaunay::sharpen ()
       }
     indexEdges ();
   }
-  if (findSelfIntersections (moved, sharpened).empty () && sameBorders (tris, sharpened))
+  if (cuts ().empty () && sameBorders (tris, sharpened))
   {
     vertex_out.swap (moved);
     tris.swap (sharpened);
@@ -1982,20 +2101,32 @@ void RestrictedDelaunay::output ()
 
 void RestrictedDelaunay::run ()
 {
+  CoverMeshTimings &t = mesh.timings;
+  auto lap = [last = std::chrono::steady_clock::now ()] (double &into) mutable {
+    const auto now = std::chrono::steady_clock::now ();
+    into += std::chrono::duration<double> (now - last).count ();
+    last = now;
+  };
   for (int round = 0;; ++round)
   {
+    t.rounds = round + 1;
     nearestVertices ();
     orientNormals ();
+    lap (t.orient);
     label ();
+    lap (t.label);
     carve ();
     makeManifold ();
     dropSmallComponents ();
     extract ();
+    lap (t.manifold);
     measure ();
     classifyUnsampled ();
+    lap (t.measure);
     if (round >= o.refinement_rounds)
       break;
     const std::size_t added = refine ();
+    lap (t.refine);
     mesh.vertices_added += added;
     if (added == 0)
       break;
@@ -2004,6 +2135,7 @@ void RestrictedDelaunay::run ()
   openUnsampled ();
   sharpen ();
   output ();
+  lap (t.finish);
 }
 
 }  // namespace
@@ -2014,7 +2146,10 @@ CoverMesh meshSphereCover (const SphereCover &cover, const std::vector<CoverSphe
   CoverMesh mesh;
   if (spheres.size () < 4 || cover.points ().empty ())
     return mesh;
-  RestrictedDelaunay (cover, spheres, o, mesh).run ();
+  const auto start = std::chrono::steady_clock::now ();
+  RestrictedDelaunay connect (cover, spheres, o, mesh);
+  mesh.timings.setup = std::chrono::duration<double> (std::chrono::steady_clock::now () - start).count ();
+  connect.run ();
   return mesh;
 }
 

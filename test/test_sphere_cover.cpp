@@ -9,6 +9,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <random>
 
 using namespace bayesmesh;
 using bayesmesh::test::Shape;
@@ -152,6 +153,39 @@ TEST (MeshChecks, SeeWhatTheyShouldSee)
                                           {5, 5, 5}, {6, 5, 5}, {5, 6, 5}};
   EXPECT_EQ (countSelfIntersections (w, {{0, 1, 2}, {3, 4, 5}}), 1u);
   EXPECT_EQ (countSelfIntersections (w, {{0, 1, 2}, {6, 7, 8}}), 0u);
+}
+
+// The grid finds what testing every pair finds, on a soup of triangles of mixed sizes (a few spanning many
+// cells), and with flags only the pairs that have a flagged triangle.
+TEST (MeshChecks, GridFindsEveryCuttingPair)
+{
+  std::mt19937 random (7);
+  std::uniform_real_distribution<float> unit (0.0f, 1.0f);
+  std::vector<Eigen::Vector3f> v;
+  std::vector<std::array<int, 3>> triangles;
+  for (int t = 0; t < 400; ++t)
+  {
+    const Eigen::Vector3f corner (unit (random), unit (random), unit (random));
+    const float size = t % 50 == 0 ? 0.6f : 0.15f;
+    for (int c = 0; c < 3; ++c)
+      v.push_back (corner + size * Eigen::Vector3f (unit (random), unit (random), unit (random)));
+    triangles.push_back ({3 * t, 3 * t + 1, 3 * t + 2});
+  }
+  std::vector<std::pair<std::size_t, std::size_t>> every;
+  for (std::size_t a = 0; a < triangles.size (); ++a)
+    for (std::size_t b = a + 1; b < triangles.size (); ++b)
+      if (!findSelfIntersections (v, {triangles[a], triangles[b]}).empty ())
+        every.emplace_back (a, b);
+  ASSERT_GT (every.size (), 20u);
+  EXPECT_EQ (findSelfIntersections (v, triangles), every);
+  std::vector<char> flagged (triangles.size (), 0);
+  for (std::size_t t = 0; t < triangles.size (); t += 3)
+    flagged[t] = 1;
+  std::vector<std::pair<std::size_t, std::size_t>> with_flag;
+  for (const auto &p : every)
+    if (flagged[p.first] || flagged[p.second])
+      with_flag.push_back (p);
+  EXPECT_EQ (findSelfIntersections (v, triangles, flagged, 2), with_flag);
 }
 
 namespace {

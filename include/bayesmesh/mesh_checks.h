@@ -24,13 +24,18 @@ struct MeshReport
   long euler = 0;                        // V - E + F over the used vertices
 };
 
-/** Pairs of triangles that share no vertex and cut each other (separating-axis test, boxes swept along x). */
+/** Pairs of triangles that share no vertex and cut each other (separating-axis test of the pairs whose boxes
+  * meet in a uniform grid). */
 std::size_t countSelfIntersections (const std::vector<Eigen::Vector3f> &vertices,
                                     const std::vector<std::array<int, 3>> &triangles);
 
-/** The pairs themselves (indices into \a triangles, smaller first, sorted). */
+/** The pairs themselves (indices into \a triangles, smaller first, sorted). With \a only non-empty (one flag a
+  * triangle), only the pairs with a flagged triangle: what a change can have made cut where the rest did not.
+  * \a threads: OpenMP threads, 0 = OpenMP's default. */
 std::vector<std::pair<std::size_t, std::size_t>> findSelfIntersections (const std::vector<Eigen::Vector3f> &vertices,
-                                                                      const std::vector<std::array<int, 3>> &triangles);
+                                                                      const std::vector<std::array<int, 3>> &triangles,
+                                                                      const std::vector<char> &only = {},
+                                                                      int threads = 0);
 
 MeshReport checkMesh (const std::vector<Eigen::Vector3f> &vertices, const std::vector<std::array<int, 3>> &triangles);
 

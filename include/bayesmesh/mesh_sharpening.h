@@ -18,6 +18,7 @@ struct CreaseSharpeningOptions
   float bridge_cos = 0.5f;        // faces further than this from their filtered normal do not pull their corners
   int flip_rounds = 3;            // then: flip edges across creases, refilter, refit (10 iterations)
   float flip_cos = 0.94f;         // only edges whose two faces differ by more than this (20 degrees) are flipped
+  int threads = 0;                // OpenMP threads of the filter and the fit, 0 = OpenMP's default
 };
 
 /** Makes the creases of a consistently oriented triangle mesh sharp, in place.

@@ -99,6 +99,19 @@ struct CoverMeshOptions
   int threads = 0;                   // 0: OpenMP's default
 };
 
+/** Seconds of the connectivity's parts, summed over the refinement rounds. */
+struct CoverMeshTimings
+{
+  double setup = 0.0;      // the sample, its orientation (orientPoints), the first tetrahedralisation
+  double orient = 0.0;     // each round: the points' nearest vertices, the vertices' normals
+  double label = 0.0;      // the tetrahedra's inside / outside votes
+  double manifold = 0.0;   // carving, the 1-ring repair, small components, the surface's triangles
+  double measure = 0.0;    // the points' distances to the surface, sampled and unsampled faces
+  double refine = 0.0;     // the vertices added (and their insertion)
+  double finish = 0.0;     // open borders, crease sharpening, the output arrays
+  int rounds = 0;
+};
+
 struct CoverMesh
 {
   std::vector<Eigen::Vector3f> vertices;     // the auxiliary vertices that are used
@@ -112,6 +125,7 @@ struct CoverMesh
   std::size_t vertices_added = 0;            // by refinement, where points lay far from the mesh
   std::size_t repaired_vertices = 0;         // where the labelling was not a manifold and was changed
   std::size_t unrepaired_vertices = 0;       // where that failed (their triangles are removed)
+  CoverMeshTimings timings;
 };
 
 /** Connects the cover's vertices into a triangle mesh (paper section 5), valid by construction.

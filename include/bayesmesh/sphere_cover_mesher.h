@@ -56,6 +56,15 @@ public:
   std::size_t getOpenBorders () const { return mesh_report_.open_borders; }
   std::size_t getHolesUnfilled () const { return mesh_report_.holes_unfilled; }
 
+  /** Seconds of the last run: the cover's search structures (kd-tree, order, spacing, scatter), the spheres,
+    * and the connectivity's parts. */
+  struct Timings
+  {
+    double cover_setup = 0.0, spheres = 0.0;
+    CoverMeshTimings connect;
+  };
+  const Timings &getTimings () const { return timings_; }
+
   std::string getClassName () const override { return "SphereCoverMesher"; }
 
 protected:
@@ -70,6 +79,7 @@ private:
   std::size_t spheres_ = 0;
   double tolerance_used_ = 0.0;
   CoverMesh mesh_report_;  // the counts of the last run (its arrays are left empty)
+  Timings timings_;
 };
 
 }  // namespace bayesmesh

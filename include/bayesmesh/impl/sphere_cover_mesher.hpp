@@ -5,6 +5,7 @@
 
 #include <pcl/conversions.h>
 
+#include <chrono>
 #include <cmath>
 
 namespace bayesmesh {
@@ -38,14 +39,23 @@ bayesmesh::CoverMesh bayesmesh::SphereCoverMesher<PointNT>::build ()
   }
   // The cover and the mesh are made in the unit frame (unit_frame.h), the vertices moved back after.
   const UnitFrame frame = toWorkingFrame (points);
+  using Clock = std::chrono::steady_clock;
+  const auto seconds = [] (Clock::time_point since) {
+    return std::chrono::duration<double> (Clock::now () - since).count ();
+  };
+  auto start = Clock::now ();
   const SphereCover cover (points, normals, weights, cover_);
+  timings_.cover_setup = seconds (start);
+  start = Clock::now ();
   const std::vector<CoverSphere> spheres = cover.cover ();
+  timings_.spheres = seconds (start);
   spheres_ = spheres.size ();
   tolerance_used_ = detail::diagonalFraction (cover.tolerance (), cover.diagonal ());
   CoverMesh mesh = meshSphereCover (cover, spheres, mesh_);
   if (!frame.isIdentity ())
     for (auto &v : mesh.vertices)
       v = frame.fromUnitFloat (v);
+  timings_.connect = mesh.timings;
   mesh_report_ = mesh;
   mesh_report_.vertices.clear ();
   mesh_report_.normals.clear ();
