@@ -113,6 +113,22 @@ float sameFacing (const Eigen::Vector3f &na, const Eigen::Vector3f &nb, const Ei
 }
 
 // The triangles around each of n vertices.
+// A face by its corners, whatever its index in this round's triangles.
+using Corners = std::pair<std::uint64_t, int>;
+Corners cornersKey (Triangle t)
+{
+  std::sort (t.begin (), t.end ());
+  return {static_cast<std::uint64_t> (t[0]) << 32 | static_cast<std::uint32_t> (t[1]), t[2]};
+}
+constexpr Corners kNoCorners = {~std::uint64_t (0), -1};
+struct CornersHash
+{
+  std::size_t operator() (const Corners &k) const
+  {
+    return std::hash<std::uint64_t> () (k.first * 0x9E3779B97F4A7C15ull ^ static_cast<std::uint64_t> (k.second));
+  }
+};
+
 std::vector<std::vector<int>> facesOfVertices (const std::vector<Triangle> &tris, std::size_t n)
 {
   std::vector<std::vector<int>> faces (n);
@@ -223,14 +239,11 @@ private:
     double size;                         // on the hull: the distance that makes it sure (0: none)
   };
   std::vector<PointVote> point_votes;    // per tetrahedron slot, kept across refinement rounds
-  struct CornersHash
-  {
-    std::size_t operator() (const std::pair<std::uint64_t, int> &k) const
-    {
-      return std::hash<std::uint64_t> () (k.first * 0x9E3779B97F4A7C15ull ^ static_cast<std::uint64_t> (k.second));
-    }
-  };
-  std::unordered_map<std::pair<std::uint64_t, int>, char, CornersHash> face_sampled;  // by sorted corners
+  std::unordered_map<Corners, char, CornersHash> face_sampled;  // classifyUnsampled's, by corners
+  // What the last measure saw, so that the next measures only the points whose faces may have changed.
+  std::vector<std::uint64_t> face_signature;  // per vertex: its faces' corners, hashed and summed
+  std::vector<char> rows_changed;             // per point: its nearest vertices changed since
+  std::vector<Corners> point_corners;         // per point: its nearest face (kNoCorners: measure again)
   std::vector<Eigen::Vector3f> point_normal;  // per point, oriented (orientPoints)
   std::vector<int> point_group;          // per point, its connected group of the orienting graph
   std::vector<std::size_t> group_size;   // per group, its points
@@ -394,6 +407,7 @@ void RestrictedDelaunay::nearestVertices ()
     for (const auto &p : points)
       query.insert (query.end (), {p.x (), p.y (), p.z ()});
     nearestTargets (xyz, query, kNearestVertices, o.threads, point_vertex, point_vertex_d2);
+    rows_changed.assign (points.size (), 1);
     return;
   }
   const PointIndex added (xyz);
@@ -408,6 +422,7 @@ void RestrictedDelaunay::nearestVertices ()
     added.nearestWithin (points[i], kNearestVertices, std::isfinite (worst) ? std::sqrt (worst) : 3e38f, near);
     if (near.empty ())
       continue;
+    rows_changed[i] = 1;
     std::pair<float, int> merged[2 * kNearestVertices];
     int count = 0;
     for (int j = 0; j < kNearestVertices; ++j)
@@ -1354,8 +1369,49 @@ void RestrictedDelaunay::measure ()
         face_list[at[v]++] = static_cast<int> (t);
   }
   const std::size_t count = points.size ();
-  point_distance.assign (count, std::numeric_limits<float>::infinity ());
-  point_triangle.assign (count, -1);
+  // A point whose nearest vertices and their faces are those of the last measure keeps its nearest face
+  // and distance: after the first round most of them (refinement adds vertices in a few places).
+  std::vector<std::uint64_t> signature (n, 0);
+  for (const Triangle &t : tris)
+  {
+    const Corners k = cornersKey (t);
+    const std::uint64_t h = CornersHash () (k) * 0xD6E8FEB86659FD93ull + static_cast<std::uint64_t> (k.second);
+    for (const int v : t)
+      signature[v] += h;
+  }
+  std::vector<char> again (count, 1);
+  if (!face_signature.empty ())
+  {
+    std::unordered_map<Corners, int, CornersHash> index_of;
+    index_of.reserve (tris.size ());
+    for (std::size_t t = 0; t < tris.size (); ++t)
+      index_of.emplace (cornersKey (tris[t]), static_cast<int> (t));
+    for (std::size_t i = 0; i < count; ++i)
+    {
+      if (rows_changed[i] || point_corners[i] == kNoCorners)
+        continue;
+      bool same = true;
+      for (int j = 0; j < kNearestVertices && same; ++j)
+      {
+        const int row = point_vertex[i * kNearestVertices + j];
+        if (row < 0)
+          continue;
+        const int v = vertex_ids[row];
+        same = static_cast<std::size_t> (v) < face_signature.size () && face_signature[v] == signature[v];
+      }
+      const auto found = same ? index_of.find (point_corners[i]) : index_of.end ();
+      if (found != index_of.end ())
+      {
+        point_triangle[i] = found->second;
+        again[i] = 0;
+      }
+    }
+  }
+  face_signature.swap (signature);
+  point_distance.resize (count, std::numeric_limits<float>::infinity ());
+  point_triangle.resize (count, -1);
+  point_corners.resize (count, kNoCorners);
+  std::fill (rows_changed.begin (), rows_changed.end (), 0);
   // Each triangle's bounding sphere (its centroid and farthest corner): a triangle whose sphere lies farther
   // than the best distance yet cannot be nearer, and most of the neighbouring vertices' faces are skipped so.
   std::vector<Eigen::Vector4d> bound (tris.size ());
@@ -1384,7 +1440,9 @@ void RestrictedDelaunay::measure ()
           continue;
         const double d = squaredDistanceToTriangle (p, dt.position (tris[t][0]), dt.position (tris[t][1]),
                                                     dt.position (tris[t][2]));
-        if (d < best || (d == best && t < best_t))
+        // (Ties, common where the nearest is a shared corner or edge, go by the corners, which unlike the
+        // index are the same in every round.)
+        if (d < best || (d == best && cornersKey (tris[t]) < cornersKey (tris[best_t])))
         {
           best = d;
           best_root = std::sqrt (d);
@@ -1394,12 +1452,15 @@ void RestrictedDelaunay::measure ()
     }
     point_distance[i] = static_cast<float> (std::sqrt (best));
     point_triangle[i] = best_t;
+    point_corners[i] = best_t >= 0 ? cornersKey (tris[best_t]) : kNoCorners;
   };
   // First the point's nearest vertices of this round's search (nearestVertices), then, for the few whose
   // nearest vertices all left the surface, the nearest ones that are on it.
 #pragma omp parallel for schedule(static) num_threads(threadCount (o.threads))
   for (std::size_t i = 0; i < count; ++i)
   {
+    if (!again[i])
+      continue;
     int vertices[kNearestVertices];
     for (int j = 0; j < kNearestVertices; ++j)
     {
@@ -1438,6 +1499,7 @@ void RestrictedDelaunay::measure ()
       vertices[j] = row < 0 ? -1 : used[row];
     }
     nearestTriangle (lost[l], vertices, kNearestVertices);
+    point_corners[lost[l]] = kNoCorners;  // (found among vertices elsewhere, whose faces may change)
   }
 }
 
@@ -1651,10 +1713,6 @@ void RestrictedDelaunay::classifyUnsampled ()
   const float support = std::max (far, cover.reach ());
   // Whether a face is sampled depends on its corners only, which never move: a face the last round had
   // keeps its answer.
-  auto cornersKey = [] (Triangle t) {
-    std::sort (t.begin (), t.end ());
-    return std::make_pair (static_cast<std::uint64_t> (t[0]) << 32 | static_cast<std::uint32_t> (t[1]), t[2]);
-  };
   for (std::size_t t = 0; t < count; ++t)
   {
     const auto known = face_sampled.find (cornersKey (tris[t]));
