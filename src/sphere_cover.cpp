@@ -27,6 +27,11 @@ SphereCover::Fit SphereCover::fitAt (const Eigen::Vector3f &c, float r, std::vec
                                      std::vector<float> &d2) const
 {
   index_->within (c, r, inside, d2);
+  return fitAmong (c, r, inside);
+}
+
+SphereCover::Fit SphereCover::fitAmong (const Eigen::Vector3f &c, float r, const std::vector<int> &inside) const
+{
   Eigen::Matrix3d a = Eigen::Matrix3d::Zero ();
   Eigen::Vector3d b = Eigen::Vector3d::Zero ();
   double constant = 0.0, total = 0.0;
@@ -170,20 +175,32 @@ bool SphereCover::sphereAt (std::size_t centre, CoverSphere &sphere) const
   const Eigen::Vector3f &c = points_[centre];
   auto good = [&] (const Fit &f) { return f.valid && f.inside && f.error <= eps_; };
   // Grow by doubling while the fit stays good, then bisect the last step.
-  float radius = r_min_;
+  float radius = r_min_, searched = r_min_;
   Fit best = fitAt (c, r_min_, inside, d2);
   for (float r = 2.0f * r_min_; r <= r_max_; r *= 2.0f)
   {
     const Fit f = fitAt (c, r, inside, d2);
+    searched = r;
     if (!good (f))
       break;
     radius = r;
     best = f;
   }
+  // The bisection's radii lie within the last one tried: its points, in the search's order, filtered by
+  // distance, are the points (in the same order: the kd-tree visits its cells in one order whatever the
+  // radius) that a search at the smaller radius would find, without searching again.
+  if (searched != std::min (2.0f * radius, r_max_))
+    index_->within (c, std::min (2.0f * radius, r_max_), inside, d2);
+  const std::vector<int> reached = inside;
+  const std::vector<float> reached_d2 = d2;
   for (float lo_r = radius, hi_r = std::min (2.0f * radius, r_max_), step = 0; step < 4 && hi_r > lo_r; ++step)
   {
     const float mid = 0.5f * (lo_r + hi_r);
-    const Fit f = fitAt (c, mid, inside, d2);
+    inside.clear ();
+    for (std::size_t j = 0; j < reached.size (); ++j)
+      if (reached_d2[j] < mid * mid)  // (as the search compares)
+        inside.push_back (reached[j]);
+    const Fit f = fitAmong (c, mid, inside);
     if (good (f))
     {
       lo_r = radius = mid;

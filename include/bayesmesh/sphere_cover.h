@@ -75,6 +75,7 @@ public:
 private:
   struct Fit;
   Fit fitAt (const Eigen::Vector3f &c, float r, std::vector<int> &inside, std::vector<float> &d2) const;
+  Fit fitAmong (const Eigen::Vector3f &c, float r, const std::vector<int> &inside) const;
 
   const std::vector<Eigen::Vector3f> &points_, &normals_;
   const std::vector<float> &weights_;
