@@ -175,6 +175,8 @@ int main (int argc, char **argv)
       {"-depth", "D", "Poisson octree depth", "9"},
       {"-tau", "F", "F-score threshold, fraction of the ground truth's diagonal", "0.005"},
       {"-threads", "N", "OpenMP threads for every method, 0 = all cores", "0"},
+      {"-tolerance", "T", "bayesmesh's mesh error tolerance, times the bounding-box diagonal",
+       app::text (PipelineParameters ().tolerance)},
   };
   for (const auto &o : app::syntheticOptions ("100000", "0.005", "0.05"))
     options.push_back (o);
@@ -193,6 +195,9 @@ int main (int argc, char **argv)
       return args.help () ? 0 : 1;
     }
     const int threads = args.integer ("-threads", 0);
+    const double tolerance = args.number ("-tolerance", PipelineParameters ().tolerance);
+    if (!(tolerance > 0.0))
+      throw std::runtime_error ("-tolerance must be positive");
     const int depth = args.integer ("-depth", 9);
     const double tau = args.number ("-tau", 0.005);
     if (depth < 1 || depth > 14)
@@ -244,6 +249,7 @@ int main (int argc, char **argv)
         methods.push_back ({"bayesmesh", [&] {
                               Pipeline pipeline;
                               pipeline.parameters ().threads = threads;
+                              pipeline.parameters ().tolerance = tolerance;
                               const TriangleMeshData m = pipeline.reconstruct (cloud);
                               test::PeerMesh mesh;
                               mesh.vertices = m.vertices;
