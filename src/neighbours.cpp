@@ -569,18 +569,18 @@ void PointIndex::nearestWithin (const Eigen::Vector3f &query, int k, float radiu
   collect (tree_->index, result, query, slack, true, indices, nullptr);
 }
 
-void nearestTargets (const std::vector<float> &targets, const std::vector<float> &queries, int k, int threads,
-                     std::vector<int> &indices, std::vector<float> &sq_distances)
+namespace {
+
+void nearestOfEachIn (const flann::KDTreeSingleIndex<flann::L2_Simple<float>> &index, std::size_t m,
+                      const std::vector<float> &queries, int k, int threads, std::vector<int> &indices,
+                      std::vector<float> &sq_distances)
 {
-  const std::size_t m = targets.size () / 3, n = queries.size () / 3;
+  const std::size_t n = queries.size () / 3;
   indices.assign (n * static_cast<std::size_t> (k), -1);
   sq_distances.assign (n * static_cast<std::size_t> (k), std::numeric_limits<float>::infinity ());
   if (m == 0 || n == 0 || k <= 0)
     return;
   const int kq = static_cast<int> (std::min<std::size_t> (static_cast<std::size_t> (k), m));
-  flann::Matrix<float> data (const_cast<float *> (targets.data ()), m, 3);
-  flann::KDTreeSingleIndex<flann::L2_Simple<float>> index (data, flann::KDTreeSingleIndexParams (15, false));
-  index.buildIndex ();
   flann::SearchParams params (flann::FLANN_CHECKS_UNLIMITED);
   params.cores = threadCount (threads);
   if (kq == k)
@@ -603,6 +603,25 @@ void nearestTargets (const std::vector<float> &targets, const std::vector<float>
       indices[i * k + j] = found[i * kq + j];
       sq_distances[i * k + j] = d2[i * kq + j];
     }
+}
+
+}  // namespace
+
+void PointIndex::nearestOfEach (const std::vector<float> &queries, int k, int threads, std::vector<int> &indices,
+                                std::vector<float> &sq_distances) const
+{
+  nearestOfEachIn (tree_->index, tree_->data.rows, queries, k, threads, indices, sq_distances);
+}
+
+void nearestTargets (const std::vector<float> &targets, const std::vector<float> &queries, int k, int threads,
+                     std::vector<int> &indices, std::vector<float> &sq_distances)
+{
+  const std::size_t m = targets.size () / 3;
+  flann::Matrix<float> data (const_cast<float *> (targets.data ()), m, 3);
+  flann::KDTreeSingleIndex<flann::L2_Simple<float>> index (data, flann::KDTreeSingleIndexParams (15, false));
+  if (m > 0)
+    index.buildIndex ();
+  nearestOfEachIn (index, m, queries, k, threads, indices, sq_distances);
 }
 
 }  // namespace bayesmesh

@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <numeric>
 
 namespace bayesmesh {
@@ -127,7 +128,7 @@ SphereCover::SphereCover (const std::vector<Eigen::Vector3f> &points, const std:
   {
     std::vector<int> nearest;
     std::vector<float> d2;
-    nearestTargets (xyz_, sample, 8, 0, nearest, d2);
+    index_->nearestOfEach (sample, 8, options.threads, nearest, d2);
     std::vector<float> gaps;
     for (std::size_t q = 0; q < d2.size () / 8; ++q)
       for (int j = 0; j < 8; ++j)
@@ -144,14 +145,20 @@ SphereCover::SphereCover (const std::vector<Eigen::Vector3f> &points, const std:
   r_min_ = static_cast<float> (std::max (options.min_radius * spacing_, 1e-9 * diagonal_));
   r_max_ = static_cast<float> (std::max<double> (options.max_radius * diagonal_, r_min_));
   {
-    std::vector<int> inside;
-    std::vector<float> d2, errors;
-    for (std::size_t q = 0; q < sample.size () / 3; ++q)
+    const std::size_t count = sample.size () / 3;
+    std::vector<float> fitted (count, std::numeric_limits<float>::quiet_NaN ()), errors;
+#pragma omp parallel for schedule(static) num_threads(threadCount (options.threads))
+    for (std::size_t q = 0; q < count; ++q)
     {
+      thread_local std::vector<int> inside;
+      thread_local std::vector<float> d2;
       const Fit f = fitAt (Eigen::Vector3f (sample[3 * q], sample[3 * q + 1], sample[3 * q + 2]), r_min_, inside, d2);
       if (f.valid)
-        errors.push_back (f.error);
+        fitted[q] = f.error;
     }
+    for (const float e : fitted)
+      if (!std::isnan (e))
+        errors.push_back (e);
     if (!errors.empty ())
     {
       std::nth_element (errors.begin (), errors.begin () + errors.size () / 2, errors.end ());

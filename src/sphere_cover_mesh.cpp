@@ -452,7 +452,7 @@ void RestrictedDelaunay::orientPoints ()
   const std::size_t n = points.size ();
   std::vector<int> nearest;
   std::vector<float> d2;
-  nearestTargets (sample_xyz, sample_xyz, k, o.threads, nearest, d2);
+  sample_index->nearestOfEach (sample_xyz, k, o.threads, nearest, d2);
   // (Zero between duplicates, whose evidence is then their normals' dot product.)
   auto direction = [&] (std::size_t from, std::size_t to) -> Eigen::Vector3f {
     const Eigen::Vector3f d = points[to] - points[from];
@@ -571,20 +571,23 @@ void RestrictedDelaunay::orientPoints ()
     ++groups;
   }
   point_group = std::move (group);
+  std::vector<char> turn (n);
   for (int round = 0; round < 4; ++round)
   {
-    std::vector<std::size_t> turn;
+    bool any = false;
+#pragma omp parallel for schedule(static) reduction(|| : any) num_threads(threadCount (o.threads))
     for (std::size_t i = 0; i < n; ++i)
     {
       float sum = 0.0f;
       for (auto [x, last] = neighbours (i); x != last; ++x)
         sum += facing (static_cast<std::size_t> (*x), i);
-      if (sum < 0.0f)
-        turn.push_back (i);
+      turn[i] = sum < 0.0f;
+      any = any || turn[i];
     }
-    for (const std::size_t i : turn)
-      point_normal[i] = -point_normal[i];
-    if (turn.empty ())
+    for (std::size_t i = 0; i < n; ++i)
+      if (turn[i])
+        point_normal[i] = -point_normal[i];
+    if (!any)
       break;
   }
 }

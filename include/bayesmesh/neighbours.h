@@ -349,6 +349,9 @@ public:
   /** The same among the points within \a radius of \a query: cheap however far the query is from the points. */
   void nearestWithin (const Eigen::Vector3f &query, int k, float radius, std::vector<int> &indices,
                       float slack = 0.0f) const;
+  /** nearestTargets over this index's points: no second tree. */
+  void nearestOfEach (const std::vector<float> &queries, int k, int threads, std::vector<int> &indices,
+                      std::vector<float> &sq_distances) const;
 
 private:
   struct Tree;

@@ -19,6 +19,7 @@ struct SphereCoverOptions
   double min_radius = 2.0;      // times the median spacing
   double max_radius = 0.1;      // times the bounding-box diagonal
   double cover_fraction = 0.7;  // points within this share of a sphere's radius count as covered
+  int threads = 0;              // OpenMP threads of the parallel parts, 0 = OpenMP's default
 };
 
 struct CoverSphere

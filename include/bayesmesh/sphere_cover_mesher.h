@@ -40,7 +40,7 @@ public:
   double getMinOpenFragment () const { return mesh_.min_open_fragment; }
 
   /** Threads of the mesher's parallel parts (0, the default: OpenMP's choice). */
-  void setNumberOfThreads (int threads) { mesh_.threads = threads; }
+  void setNumberOfThreads (int threads) { mesh_.threads = cover_.threads = threads; }
 
   std::size_t getNumberOfSpheres () const { return spheres_; }
   /** The tolerance the last run used, times the diagonal: the one set, or the shrunk points' own scatter across
