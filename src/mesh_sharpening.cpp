@@ -50,16 +50,23 @@ std::vector<Vector> filteredNormals (const std::vector<Vector> &v, const std::ve
   std::vector<float> area (count);
   for (std::size_t f = 0; f < count; ++f)
     n[f] = unitNormal (v, t[f], &area[f]);
-  std::vector<std::vector<int>> around (count);
+  // The faces sharing a corner with each face, as compressed rows: first[f] .. first[f] + length[f] of around
+  // (each row sized for its corners' faces, then sorted and made unique in place).
+  std::vector<std::size_t> first (count + 1, 0);
+  for (std::size_t f = 0; f < count; ++f)
+    first[f + 1] = first[f] + faces_of[t[f][0]].size () + faces_of[t[f][1]].size () + faces_of[t[f][2]].size ();
+  std::vector<int> around (first[count]);
+  std::vector<int> length (count);
 #pragma omp parallel for schedule(static) num_threads(threadCount (o.threads))
   for (std::size_t f = 0; f < count; ++f)
   {
+    int *row = around.data () + first[f], *end = row;
     for (const int i : t[f])
       for (const int g : faces_of[i])
         if (g != static_cast<int> (f))
-          around[f].push_back (g);
-    std::sort (around[f].begin (), around[f].end ());
-    around[f].erase (std::unique (around[f].begin (), around[f].end ()), around[f].end ());
+          *end++ = g;
+    std::sort (row, end);
+    length[f] = static_cast<int> (std::unique (row, end) - row);
   }
   std::vector<Vector> next (count);
   for (int it = 0; it < o.normal_iterations; ++it)
@@ -68,8 +75,9 @@ std::vector<Vector> filteredNormals (const std::vector<Vector> &v, const std::ve
     for (std::size_t f = 0; f < count; ++f)
     {
       Vector sum = area[f] * n[f];
-      for (const int g : around[f])
+      for (const int *g_at = around.data () + first[f], *g_end = g_at + length[f]; g_at != g_end; ++g_at)
       {
+        const int g = *g_at;
         const float d = n[f].dot (n[g]) - o.normal_threshold;
         if (d > 0.0f)
           sum += area[g] * d * d * n[g];
