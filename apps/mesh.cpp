@@ -11,7 +11,7 @@ int main (int argc, char **argv)
 {
   const std::vector<app::Option> options = {
       {"-tolerance", "T", "error tolerance of a sphere, times the bounding-box diagonal", "0.002"},
-      {"-max_hole", "H", "fill holes of at most H boundary edges (open borders never)", "200"},
+      {"-max_hole", "H", "fill holes of at most H boundary edges at the default tolerance (H x sqrt (0.002 / T) at T; open borders never)", "200"},
       {"-threads", "N", "OpenMP threads for normals, 0 = all cores", "0"},
   };
   return app::run ([&] {

@@ -16,7 +16,7 @@ int main (int argc, char **argv)
   const std::vector<app::Option> options = {
       {"-conf", "FILE", "also merge the range scans a Stanford .conf lists, aligned by it", "none"},
       {"-tolerance", "T", "mesh error tolerance, times the bounding-box diagonal", app::text (defaults.tolerance)},
-      {"-max_hole", "H", "fill holes of at most H boundary edges (open borders never)",
+      {"-max_hole", "H", "fill holes of at most H boundary edges at the default tolerance (H x sqrt (0.002 / T) at T; open borders never)",
        std::to_string (defaults.max_hole_edges)},
       {"-epsilon", "E", "shrink: ratio of the manifold term (10)", app::text (defaults.epsilon)},
       {"-iterations", "N", "shrink: iteration cap", std::to_string (defaults.max_iterations)},

@@ -1785,6 +1785,13 @@ void RestrictedDelaunay::classifyUnsampled ()
     }
   }
   mesh.holes_filled = mesh.open_borders = mesh.holes_over_limit = 0;
+  // The limit counts edges as long as the default tolerance's; finer tolerances make them shorter, by about the
+  // square root of the ratio (a sphere's radius on a curved part, sqrt (2 x curvature radius x tolerance)), so
+  // that a hole is filled or not whatever the tolerance (measured: the merged dragon scans, closed at the
+  // default, kept three holes of 200 to 632 edges at 0.0002, left open in 30 loops).
+  const double tolerance_fraction = cover.diagonal () > 0.0f ? cover.tolerance () / cover.diagonal () : 0.0;
+  const double hole_limit =
+      o.max_hole_edges * std::sqrt (SphereCoverOptions ().tolerance / std::max (tolerance_fraction, 1e-12));
   std::vector<char> seen (count, 0);
   for (std::size_t seed = 0; seed < count; ++seed)
   {
@@ -1820,7 +1827,7 @@ void RestrictedDelaunay::classifyUnsampled ()
     // An unsampled region as large as a good share of what was sampled is the far side of an open surface
     // closed over (a scan's back, a dome's base), not a hole.
     open = open || region_area > kMaxFillShare * sampled_area[part[seed]];
-    const bool remove = open || border > static_cast<std::size_t> (o.max_hole_edges);
+    const bool remove = open || static_cast<double> (border) > hole_limit;
     // A removed region keeps the faces that some point has as its nearest (the rim of a scan's border): the
     // points stay on the mesh.
     for (const int t : region)

@@ -25,7 +25,7 @@ struct PipelineParameters
   int max_iterations = 30;       // of the shrink
   bool final_filter = true;      // the density filter again after the shrink (paper 4)
   double tolerance = 0.002;      // mesh error tolerance, times the bounding-box diagonal
-  int max_hole_edges = 200;      // fill holes of at most this many boundary edges
+  int max_hole_edges = 200;      // fill holes of at most this many boundary edges (of the default tolerance)
   int threads = 0;               // OpenMP threads, 0 = all cores
 };
 

@@ -95,6 +95,7 @@ std::vector<CoverSphere> coverBySpheres (const std::vector<Eigen::Vector3f> &poi
 struct CoverMeshOptions
 {
   int max_hole_edges = 200;          // unsampled regions closed over with borders of at most this many edges
+                                     // (of the default tolerance's length: times sqrt (0.002 / tolerance))
   bool sharpen_creases = true;       // sharpenCreases (mesh_sharpening.h) at the end
   double min_open_fragment = 0.05;   // open components below this share of the largest one's area are dropped
   int refinement_rounds = 4;         // of adding vertices where points lie far from the mesh

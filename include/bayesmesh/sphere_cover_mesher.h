@@ -30,7 +30,9 @@ public:
     * smaller gives more, smaller triangles. */
   void setErrorTolerance (double tolerance) { cover_.tolerance = tolerance; }
   double getErrorTolerance () const { return cover_.tolerance; }
-  /** Boundary loops of at most this many edges are filled (default 200); open borders never are. */
+  /** Boundary loops of at most this many edges are filled (default 200); open borders never are. The edges are
+    * counted as long as those of the default tolerance (0.002): at tolerance T the limit is this many times
+    * sqrt (0.002 / T), so that a hole is filled at every tolerance or at none. */
   void setMaxHoleEdges (int edges) { mesh_.max_hole_edges = edges; }
   int getMaxHoleEdges () const { return mesh_.max_hole_edges; }
 
