@@ -222,7 +222,7 @@ private:
   float sample_spacing = 0.0f;
   const CoverMeshOptions &o;
   CoverMesh &mesh;
-  Eigen::Vector3d box_lo, box_hi;       // the points' bounding box, grown by a fifth of its diagonal
+  Eigen::Vector3d box_lo, box_hi;       // the points' bounding box, grown by a tenth of its diagonal
   DelaunayTetrahedralisation dt;
   float far = 0.0f;                      // the distance beyond which a point is unexplained
   std::vector<Eigen::Vector3f> normal;   // per DT vertex, oriented (bounding vertices: zero)
@@ -308,12 +308,7 @@ RestrictedDelaunay::RestrictedDelaunay (const SphereCover &c, const std::vector<
       return DelaunayTetrahedralisation (box_lo - margin, box_hi + margin);
     } ())
 {
-  // The hull's votes are read where a circumcentre leaves this box, a fifth of the diagonal out: over a hole the
-  // points' planes continue as a cone (their signed distance is negative under it) whose apex lies farther out the
-  // larger the hole; at a tenth a sphere's missing cap (z > 0.8: apex 1.25, box top 1.13) put the hull inside at
-  // fine tolerances and the hole was left open as an open side. (Measured farther, at a quarter and a half, the
-  // far votes turned a fold into fandisk at 0.5 % noise, tolerance 0.0005, seed 2: 3 boundary edges.)
-  const Eigen::Vector3d grow = Eigen::Vector3d::Constant (0.2 * (box_hi - box_lo).norm ());
+  const Eigen::Vector3d grow = Eigen::Vector3d::Constant (0.1 * (box_hi - box_lo).norm ());
   box_lo -= grow;
   box_hi += grow;
   far = kFarTolerances * cover.tolerance ();

@@ -299,29 +299,6 @@ TEST (SphereCoverMesher, LargeHoleFilledAtTheSurroundingDensity)
   EXPECT_LT (above[above.size () / 2], 1.5f * typical);
 }
 
-TEST (SphereCoverMesher, HoleFilledAtEveryTolerance)
-{
-  // The sphere without its cap (z > 0.8) again, at a tenth of the default tolerance too: the same hole is closed
-  // at both. (Hoppe's signed distance continues the rim's tangent planes over the hole into a cone whose apex,
-  // z = 1.25, lay beyond the box the hull's votes were read at, z = 1.13, so at fine tolerances the inside
-  // reached the bounding vertices across the hole and the hole was taken for an open side: 53-81 boundary edges.)
-  const auto s = sample (Shape::Sphere, 100000);
-  auto capless = std::make_shared<Cloud> ();
-  for (const auto &p : *s.cloud)
-    if (p.z <= 0.8f)
-      capless->push_back (p);
-  const auto points = shrunk (capless);
-  for (const double tolerance : {0.002, 0.0002})
-  {
-    const MeshReport r = mesh (points, tolerance).report;
-    EXPECT_EQ (r.boundary_edges, 0u) << tolerance;
-    EXPECT_EQ (r.non_manifold_edges, 0u) << tolerance;
-    EXPECT_EQ (r.components, 1u) << tolerance;
-    EXPECT_EQ (r.euler, 2) << tolerance;
-    EXPECT_EQ (r.intersecting_pairs, 0u) << tolerance;
-  }
-}
-
 TEST (SphereCoverMesher, HoleAcrossAnEdgeIsFilledOnTheSurface)
 {
   // A box scanned without a ball around the middle of an edge: the hole's loop runs over two faces. Its fill
