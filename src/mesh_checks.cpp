@@ -131,6 +131,7 @@ std::vector<std::pair<std::size_t, std::size_t>> findSelfIntersections (const st
         continue;
       const Box &a = boxes[t];
       const auto &ta = triangles[t];
+      const std::array<Eigen::Vector3d, 3> pa = {v[ta[0]].cast<double> (), v[ta[1]].cast<double> (), v[ta[2]].cast<double> ()};
       const auto c0 = cellOf (a.lo), c1 = cellOf (a.hi);
       for (std::int64_t x = c0[0]; x <= c1[0]; ++x)
         for (std::int64_t y = c0[1]; y <= c1[1]; ++y)
@@ -153,7 +154,6 @@ std::vector<std::pair<std::size_t, std::size_t>> findSelfIntersections (const st
                   shared = shared || i == j;
               if (shared)
                 continue;
-              const std::array<Eigen::Vector3d, 3> pa = {v[ta[0]].cast<double> (), v[ta[1]].cast<double> (), v[ta[2]].cast<double> ()};
               const std::array<Eigen::Vector3d, 3> pb = {v[tb[0]].cast<double> (), v[tb[1]].cast<double> (), v[tb[2]].cast<double> ()};
               if (trianglesIntersect (pa, pb))
                 found.emplace_back (std::min (t, u), std::max (t, u));

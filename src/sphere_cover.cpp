@@ -198,8 +198,10 @@ bool SphereCover::sphereAt (std::size_t centre, CoverSphere &sphere) const
   // radius) that a search at the smaller radius would find, without searching again.
   if (searched != std::min (2.0f * radius, r_max_))
     index_->within (c, std::min (2.0f * radius, r_max_), inside, d2);
-  const std::vector<int> reached = inside;
-  const std::vector<float> reached_d2 = d2;
+  std::vector<int> reached;
+  std::vector<float> reached_d2;
+  reached.swap (inside);
+  reached_d2.swap (d2);
   for (float lo_r = radius, hi_r = std::min (2.0f * radius, r_max_), step = 0; step < 4 && hi_r > lo_r; ++step)
   {
     const float mid = 0.5f * (lo_r + hi_r);

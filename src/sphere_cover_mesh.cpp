@@ -2046,8 +2046,11 @@ void RestrictedDelaunay::sharpen ()
   auto cuts = [&] {
     std::vector<char> touched (sharpened.size (), 0);
     for (std::size_t t = 0; t < sharpened.size (); ++t)
+    {
+      touched[t] = changed (t);
       for (const int v : sharpened[t])
-        touched[t] = touched[t] || changed (t) || moved[v] != vertex_out[v];
+        touched[t] = touched[t] || moved[v] != vertex_out[v];
+    }
     return findSelfIntersections (moved, sharpened, touched, o.threads);
   };
   for (int round = 0; round < 8; ++round)
