@@ -44,10 +44,14 @@ namespace {
 // with the 128 nearest; the mesh at tolerance 0.0005 in 31 pieces): see kSettledGrowth.
 constexpr int kNeighbourSteps[] = {48, 64, 96, 128};
 constexpr double kNeighboursPerNoise = 20.0;
-constexpr double kWidestNeighbourhood = 512.0;  // the subset at least 1 / 4 of the points
+constexpr double kWidestRadius = 0.033;          // the neighbourhood at most 0.033 x the diagonal in radius
+constexpr int kNoiseRounds = 5;                  // widenings of the noise measure at most
 constexpr double kSettledGrowth = 1.3;           // see neighbourhoodForNoise
+constexpr double kOneSheetKurtosis = 2.4;        // see neighbourhoodForNoise
+constexpr double kRobustPerNoise = 1.0;         // the robust weights' scale at least the noise deviation
 constexpr int kNoiseProbe = 96;                  // the first measurement's neighbourhood
 constexpr std::size_t kNoiseSamples = 2000;      // points it is measured at
+constexpr std::size_t kNoiseAnswers = 4000000;   // neighbours found for it at most (as far as the samples allow)
 
 // What the updates read of every neighbour, side by side: one cache line holds both.
 struct Frame
@@ -169,10 +173,19 @@ void forEachRow (const NeighbourGraph &graph, const std::vector<std::uint32_t> &
 // The noise across the surface relative to the sampling, (deviation / spacing)^2, as the median over a sample
 // of the points of the PCA of their k nearest: the smallest eigenvalue is the noise's variance (with the
 // curvature's), the other two the in-plane spread, which the noise (isotropic) enlarges by as much.
-double noiseOverSpacingSquared (const std::vector<float> &xyz, int k, int threads)
+struct NoiseMeasure
+{
+  double ratio = 0.0;      // (deviation / spacing)^2
+  double deviation = 0.0;  // across the surface, in the cloud's units
+  double kurtosis = 0.0;   // of the spread across the surface
+};
+
+NoiseMeasure measureNoise (const std::vector<float> &xyz, int k, int threads)
 {
   const std::size_t m = xyz.size () / 3;
-  const std::size_t stride = std::max<std::size_t> (1, m / kNoiseSamples);
+  // Fewer samples in wide neighbourhoods: the answers' memory bounded (the median settles long before).
+  const std::size_t samples_wanted = std::clamp<std::size_t> (kNoiseAnswers / std::max (1, k), 200, kNoiseSamples);
+  const std::size_t stride = std::max<std::size_t> (1, m / samples_wanted);
   std::vector<float> queries;
   for (std::size_t u = stride / 2; u < m; u += stride)
     queries.insert (queries.end (), &xyz[3 * u], &xyz[3 * u] + 3);
@@ -180,7 +193,7 @@ double noiseOverSpacingSquared (const std::vector<float> &xyz, int k, int thread
   std::vector<float> sq_distances;
   nearestTargets (xyz, queries, k, threads, indices, sq_distances);
   const std::size_t samples = queries.size () / 3;
-  std::vector<double> ratio (samples, -1.0);
+  std::vector<double> ratio (samples, -1.0), variance (samples, -1.0), kurtosis (samples, -1.0);
 #pragma omp parallel for schedule(static) num_threads(threadCount (threads))
   for (std::ptrdiff_t q = 0; q < static_cast<std::ptrdiff_t> (samples); ++q)
   {
@@ -202,43 +215,86 @@ double noiseOverSpacingSquared (const std::vector<float> &xyz, int k, int thread
       continue;
     const Eigen::Matrix3d covariance = sum2 / count - (sum / count) * (sum / count).transpose ();
     Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig;
-    eig.computeDirect (covariance, Eigen::EigenvaluesOnly);
+    eig.computeDirect (covariance);
     const Eigen::Vector3d l = eig.eigenvalues ();
+    if (l[0] > 0.0)
+    {
+      // The spread across the surface, as its kurtosis: 3 for one noisy sheet, about 2 for two sheets 3 deviations apart.
+      const Eigen::Vector3d normal = eig.eigenvectors ().col (0), centre = sum / count;
+      double fourth = 0.0;
+      for (int j = 0; j < count; ++j)
+      {
+        const int i = indices[static_cast<std::size_t> (q) * k + j];
+        const double z = normal.dot (Eigen::Vector3d (xyz[3 * i], xyz[3 * i + 1], xyz[3 * i + 2]) - origin - centre);
+        fourth += z * z * z * z;
+      }
+      kurtosis[q] = fourth / count / (l[0] * l[0]);
+    }
     // A disk of radius R holds the count points on pi R^2 = 2 pi (l1 + l2 - 2 l0) of surface.
     const double in_plane = l[1] + l[2] - 2.0 * l[0];
     if (in_plane > 0.0)
+    {
       ratio[q] = std::max (0.0, l[0]) * count / (2.0 * M_PI * in_plane);
+      variance[q] = std::max (0.0, l[0]);
+    }
   }
-  ratio.erase (std::remove (ratio.begin (), ratio.end (), -1.0), ratio.end ());
-  if (ratio.empty ())
-    return 0.0;
-  std::nth_element (ratio.begin (), ratio.begin () + ratio.size () / 2, ratio.end ());
-  return ratio[ratio.size () / 2];
+  auto median = [] (std::vector<double> &v) {
+    v.erase (std::remove (v.begin (), v.end (), -1.0), v.end ());
+    if (v.empty ())
+      return 0.0;
+    std::nth_element (v.begin (), v.begin () + v.size () / 2, v.end ());
+    return v[v.size () / 2];
+  };
+  NoiseMeasure noise;
+  noise.ratio = median (ratio);
+  noise.deviation = std::sqrt (median (variance));
+  noise.kurtosis = median (kurtosis);
+  return noise;
 }
 
-// The neighbourhood the noise asks for (see kNeighboursPerNoise), in points: measured again, twice at most, in
-// the neighbourhood it asked for when that is wider than the one measured in (narrower than the noise, the
-// smallest eigenvalue underestimates it). Noise is the same at every width once the neighbourhood is wider than
-// it; a second sheet of a thin part (or strong curvature) entering it is not: when the last widening still raised
-// the measure by more than kSettledGrowth, no wider neighbourhood than the widest step is asked for. Measured, the
-// last widening's growth: 1.01-1.15 on the 1M box at 1 % noise and torus, box, fandisk at 2 %; 1.6 on the plate
-// at 1 % noise (faces 3 deviations apart), which a wider neighbourhood merged (RMS 1.03 % against 0.51 %).
-double neighbourhoodForNoise (const std::vector<float> &xyz, int threads, double &noise_ratio)
+// The neighbourhood the noise asks for (see kNeighboursPerNoise), in points: measured again in the neighbourhood
+// it asked for while that is wider than the one measured in (narrower than the noise, the smallest eigenvalue
+// underestimates it), until a widening raises the measure by less than kSettledGrowth (noise is the same at every
+// width once the neighbourhood is wider than it) or asks for no wider one. Its radius, sqrt (kNeighboursPerNoise /
+// pi) = 2.5 noise deviations, is at most kWidestRadius x the diagonal: wider, the frames blend across creases
+// (fandisk at 2 % noise: RMS 0.91 % with all it asked for, 0.60 % with a radius of 0.033). The measure alone cannot
+// tell a thin part from noise (the plate at 1 % noise, faces 3 deviations apart, measured as a thicker sheet and
+// asked for a neighbourhood that merged its faces: RMS 1.30 % against 0.51 % with the 128 nearest); the spread's
+// shape can: across one noisy sheet, cut by the neighbourhood's ball, its kurtosis was 2.50-2.57 once settled
+// (sphere, cylinder, box, torus, fandisk at 1-2 % noise, 100,000 to 2,000,000 points), across the plate's two
+// faces 2.12-2.22. Below kOneSheetKurtosis, or not settled within kNoiseRounds, no wider neighbourhood than the
+// widest step is asked for. At 2M points the noise spans 11 spacings: the first measure was 9x too low and settled
+// after three widenings; 2M torus, 1 % noise: RMS to the truth 0.078 % against 0.55 % with the earlier two
+// widenings and at most 512 points.
+double neighbourhoodForNoise (const std::vector<float> &xyz, int threads, NoiseMeasure &noise)
 {
-  auto wanted = [] (double ratio) { return std::min (kNeighboursPerNoise * ratio, kWidestNeighbourhood); };
-  int probe = kNoiseProbe;
-  noise_ratio = noiseOverSpacingSquared (xyz, probe, threads);
-  double growth = 1.0;
-  for (int round = 0; round < 2 && wanted (noise_ratio) > probe; ++round)
+  Eigen::Array3f low = Eigen::Array3f::Constant (std::numeric_limits<float>::max ()), high = -low;
+  for (std::size_t i = 0; i + 2 < xyz.size (); i += 3)
   {
-    probe = static_cast<int> (std::ceil (wanted (noise_ratio)));
-    const double previous = noise_ratio;
-    noise_ratio = noiseOverSpacingSquared (xyz, probe, threads);
-    growth = previous > 0.0 ? noise_ratio / previous : 1.0;
+    const Eigen::Array3f p (xyz[i], xyz[i + 1], xyz[i + 2]);
+    low = low.min (p);
+    high = high.max (p);
+  }
+  const double widest_radius = kWidestRadius * (high - low).matrix ().norm ();
+  auto wanted = [&] (const NoiseMeasure &at) {
+    const double radius = std::sqrt (kNeighboursPerNoise / M_PI) * at.deviation;
+    const double narrowed = radius > widest_radius ? std::pow (widest_radius / radius, 2) : 1.0;
+    return std::max (1.0, kNeighboursPerNoise * at.ratio * narrowed);
+  };
+  int probe = kNoiseProbe;
+  noise = measureNoise (xyz, probe, threads);
+  bool settled = wanted (noise) <= probe;
+  for (int round = 0; round < kNoiseRounds && !settled; ++round)
+  {
+    probe = static_cast<int> (std::ceil (wanted (noise)));
+    const double previous = noise.ratio;
+    noise = measureNoise (xyz, probe, threads);
+    settled = !(noise.ratio >= kSettledGrowth * previous) || wanted (noise) <= probe;
   }
   const double widest_step = kNeighbourSteps[std::size (kNeighbourSteps) - 1];
-  const double asked = wanted (noise_ratio);
-  return std::max (double (kNeighbourSteps[0]), growth > kSettledGrowth ? std::min (asked, widest_step) : asked);
+  const double asked = wanted (noise);
+  const bool one_sheet = settled && noise.kurtosis >= kOneSheetKurtosis;
+  return std::max (double (kNeighbourSteps[0]), one_sheet ? asked : std::min (asked, widest_step));
 }
 
 // The row length for a neighbourhood of \a wanted points: its step rounded down, at most the widest step.
@@ -284,10 +340,13 @@ void shrinkPoints (ShrinkState &state, const std::vector<float> &densities, doub
   auto since = [] (Clock::time_point start) { return std::chrono::duration<double> (Clock::now () - start).count (); };
   auto start = Clock::now ();
   state.graph_seconds = state.frames_seconds = state.updates_seconds = 0.0;
-  state.noise_ratio = 0.0;
+  state.noise_ratio = state.noise_deviation = 0.0;
+  NoiseMeasure noise;
   const double wanted = o.neighbours > 0 ? o.neighbours
-                        : m >= 3       ? neighbourhoodForNoise (unique.xyz, o.threads, state.noise_ratio)
+                        : m >= 3       ? neighbourhoodForNoise (unique.xyz, o.threads, noise)
                                        : kNeighbourSteps[0];
+  state.noise_ratio = noise.ratio;
+  state.noise_deviation = noise.deviation;
   // Given, k is the row; from the noise, a neighbourhood over three times the widest step is a thinned subset's.
   const bool thinned = o.neighbours <= 0 && wanted > 3 * kNeighbourSteps[std::size (kNeighbourSteps) - 1];
   const int k = o.neighbours > 0 ? o.neighbours : rowForNeighbourhood (wanted);
@@ -322,7 +381,8 @@ void shrinkPoints (ShrinkState &state, const std::vector<float> &densities, doub
   std::vector<float> curvature;
 
   const float alpha = static_cast<float> (std::clamp (2.0 * o.epsilon * o.epsilon, 0.0, 1.0));
-  const float inv_two_h2 = static_cast<float> (1.0 / (2.0 * std::pow (o.robust_scale * sigma, 2)));
+  const double robust_width = std::max (o.robust_scale * sigma, kRobustPerNoise * noise.deviation);
+  const float inv_two_h2 = static_cast<float> (1.0 / (2.0 * robust_width * robust_width));
   float typical_penalty = 1.0f;
   const double stop = o.stop_fraction * sigma;
   const int threads = threadCount (o.threads);
