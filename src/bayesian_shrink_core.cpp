@@ -32,16 +32,15 @@ namespace {
 // Where the noise asks for more than three times the widest step, the rows hold 128 neighbours drawn from a thinned
 // subset of the points (every point still moves; the subset's points are the ones whose planes the others see):
 // a neighbourhood as wide, at the cost of 128 (less memory than a full row of the same width, but more than one
-// of 128 nearest: the subset's entries compress worse). At most kWidestNeighbourhood: wider, the frames blend
-// across creases. Measured (RMS distance to the truth, % of the diagonal): box, 1,000,000 points, 1 % noise (7
-// spacings, 947 asked for): 0.136 % at 512 and 0.134 % at 947, 2.0 % of the surface removed by both filters,
+// of 128 nearest: the subset's entries compress worse). Its radius is bounded (kWidestRadius, see
+// neighbourhoodForNoise). Measured (RMS distance to the truth, % of the diagonal): box, 1,000,000 points, 1 % noise
+// (7 spacings, 947 asked for): 0.136 % at 512 and 0.134 % at 947, 2.0 % of the surface removed by both filters,
 // against 0.49 % and 7.1 % with the 128 nearest (MLS 0.59 %); 100,000 points, 2 % noise, at 512 / all it asked
 // for / the 128 nearest: fandisk 0.598 / 0.909 (1,200) / 0.770, torus 0.255 / 0.267 (961) / 0.692, box 0.407
 // (471) / 0.487; rows of 48 from a subset lost against the 128 nearest at 1 % noise (box 0.204 against 0.173,
 // fandisk 0.282 against 0.225), and so did a subset at 1 % (fandisk, 216 asked for: 0.265; from 256 on the
-// octahedron's mesh lost a run of the matrix). The measure alone cannot tell a thin part from noise: the plate at
-// 1 % noise (its faces 3 deviations apart) asked for the widest and its faces merged (RMS 1.03 against 0.51 %
-// with the 128 nearest; the mesh at tolerance 0.0005 in 31 pieces): see kSettledGrowth.
+// octahedron's mesh lost a run of the matrix). The measure alone cannot tell a thin part from noise: see
+// kOneSheetKurtosis.
 constexpr int kNeighbourSteps[] = {48, 64, 96, 128};
 constexpr double kNeighboursPerNoise = 20.0;
 constexpr double kWidestRadius = 0.033;          // the neighbourhood at most 0.033 x the diagonal in radius
