@@ -79,6 +79,32 @@ struct Accuracy
                  far5);
   }
 
+  // Where the kept outliers farther than 3 noise deviations ended: the shrink pulls those near the surface onto it
+  // (then they are surface points of the output), the rest stay where they were.
+  template <typename CloudT>
+  void printKeptOutliers (const std::vector<int> &first_kept, const pcl::Indices &shrink_removed,
+                          const CloudT &shrunk) const
+  {
+    std::vector<std::uint8_t> gone (first_kept.size (), 0);
+    for (const auto j : shrink_removed)
+      gone[j] = 1;
+    std::size_t kept = 0, still_off = 0, out = 0;
+    for (std::size_t j = 0; j < first_kept.size (); ++j)
+    {
+      if (gone[j])
+        continue;
+      const std::size_t i = first_kept[j];
+      const std::size_t o = out++;
+      if (!sample.is_outlier[i] || truth.distance (sample.cloud->points[i].getVector3fMap ().cast<double> ()) <= 3.0 * noise)
+        continue;
+      ++kept;
+      if (o < shrunk.size () && truth.distance (shrunk[o].getVector3fMap ().template cast<double> ()) > 3.0 * noise)
+        ++still_off;
+    }
+    std::printf ("  outliers farther than 3 noise deviations kept: %zu, of which still that far after the shrink: %zu\n",
+                 kept, still_off);
+  }
+
   // A cloud's distance to the truth, fractions of the diagonal: RMS, 99th percentile, and the RMS of the points
   // within 1 % of the diagonal of a sharp edge (0 without sharp edges).
   struct Distances
@@ -262,6 +288,7 @@ int main (int argc, char **argv)
         for (const auto j : shrink.getRemovedIndices ())
           removed[first_kept[j]] = 1;
         check->printRemoved ("both filters", removed);
+        check->printKeptOutliers (first_kept, shrink.getRemovedIndices (), result);
         check->printShrunk (result);
       }
       const auto &t = shrink.getTimings ();
