@@ -45,6 +45,14 @@ constexpr double kCreaseRounding = 3.0;
 // Fewer inside tetrahedra than this, together at the bounding vertices, are no open side of the surface
 // (measured: a lone one on fandisk's hull, a wrong vote; groups of two at the rim of a small open dome).
 constexpr std::size_t kMinOpenSide = 2;
+// A vertex lies at the rim of an open surface when its points (within kRimReach x its sphere's radius, at least
+// kRimPoints of them) leave a gap wider than kRimGap around it in its tangent plane; one face (their normals
+// within kRimCrease of their mean: two faces of a sharp crease also leave a half-disk when projected).
+constexpr float kRimReach = 2.0f;
+constexpr int kRimPoints = 12;
+constexpr int kRimNeighbours = 64;
+constexpr double kRimGap = 2.0 * M_PI / 3.0;
+constexpr float kRimCrease = 0.5f;  // cosine
 // The sample of the points the surface tests run on.
 constexpr std::size_t kSampleMin = 100000, kSamplePerVertex = 32;
 // The nearest points whose pairs orient the points.
@@ -197,6 +205,7 @@ private:
   double signedDistance (const Eigen::Vector3d &x, std::vector<int> &near) const;
   bool fillVertex (int triangle, Eigen::Vector3f &vertex) const;
   void label ();
+  bool nearRim (int v) const;
   void carve ();
   void star (int v, Star &s) const;
   void ringQuality (int v, const Star &s, float &deviation, float &fairness) const;
@@ -838,6 +847,41 @@ void RestrictedDelaunay::label ()
   }
 }
 
+// Whether the points around DT vertex v have a border there (see kRimGap). Unsure (too few points) is a rim.
+bool RestrictedDelaunay::nearRim (int v) const
+{
+  const Eigen::Vector3f x = dt.position (v).cast<float> ();
+  thread_local std::vector<int> near;
+  sample_index->nearestWithin (x, kRimNeighbours, kRimReach * radius[v], near);
+  if (near.size () < static_cast<std::size_t> (kRimPoints))
+    return true;
+  Eigen::Vector3f mean = Eigen::Vector3f::Zero ();
+  for (const int j : near)
+    mean += point_normal[j];
+  if (!(mean.norm () > 0.0f))
+    return true;
+  mean.normalize ();
+  for (const int j : near)
+    if (point_normal[j].dot (mean) < kRimCrease)
+      return false;  // a crease's two faces, not a border
+  const Eigen::Vector3f u = mean.unitOrthogonal (), w = mean.cross (u);
+  thread_local std::vector<double> angle;
+  angle.clear ();
+  for (const int j : near)
+  {
+    const Eigen::Vector3f d = points[j] - x;
+    if (d.squaredNorm () > 0.0f)
+      angle.push_back (std::atan2 (static_cast<double> (d.dot (w)), static_cast<double> (d.dot (u))));
+  }
+  if (angle.size () < static_cast<std::size_t> (kRimPoints))
+    return true;
+  std::sort (angle.begin (), angle.end ());
+  double gap = angle.front () + 2.0 * M_PI - angle.back ();
+  for (std::size_t i = 1; i < angle.size (); ++i)
+    gap = std::max (gap, angle[i] - angle[i - 1]);
+  return gap > kRimGap;
+}
+
 // Outside tetrahedra that the outside (those at the bounding vertices) cannot reach are pockets within the
 // solid: inside. And the inside reaches the bounding vertices only where the surface is open (behind a single
 // range scan, a whole side of them): a few inside tetrahedra there, joined to no others at the bounding
@@ -861,7 +905,18 @@ void RestrictedDelaunay::carve ()
             group[u] = seed;
             members.push_back (u);
           }
-      if (members.size () < kMinOpenSide)
+      // An open side meets the surface where the points have a border: inside tetrahedra at the bounding
+      // vertices with none of their vertices at one are the points' planes continued past a sharp crease
+      // (fandisk at 0.2 % noise: a sliver along its acute crease left open) or over a hole, a wrong vote.
+      bool rim = false;
+      for (std::size_t i = 0; i < members.size () && !rim; ++i)
+        for (const int v : dt.tet (members[i]))
+          if (real (v) && nearRim (v))
+          {
+            rim = true;
+            break;
+          }
+      if (members.size () < kMinOpenSide || !rim)
         for (const int t : members)
           inside[t] = 0;
     }

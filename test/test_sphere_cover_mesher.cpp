@@ -401,6 +401,20 @@ TEST (SphereCoverMesher, RobustnessMatrixSubset)
   }
 }
 
+// Inside tetrahedra at the bounding vertices are an open side of the surface only where the points have a
+// border. Fandisk at 0.2 % noise, no outliers, seed 3: the points' planes continued past its acute crease voted
+// a sliver along it inside up to the hull, which was left open as a scan's border (30 boundary edges at 0.001,
+// 13 at 0.005; with the rim rule closed, Euler 2). Its points have no border: closed at every tolerance.
+TEST (SphereCoverMesher, NoOpenBorderWhereThePointsHaveNone)
+{
+  const test::MatrixShape shape = test::matrixShape ("fandisk", std::string (BAYESMESH_DATA_DIR) + "/fandisk.off");
+  for (const double tolerance : {0.001, 0.005})
+  {
+    const MatrixRun run = runMatrixShape (shape, 0.002, 0.0, tolerance, 3);
+    expectValid (run.mesh, shape.euler, "fandisk, 0.2 % noise, tolerance " + std::to_string (tolerance));
+  }
+}
+
 TEST (SphereCoverMesher, SharpCornersAndEdgesOfCadShapes)
 {
   // The octahedron's six corners stay on the mesh (within 1 % of the diagonal), and fandisk's sharp edges keep
