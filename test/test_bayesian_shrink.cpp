@@ -85,8 +85,8 @@ double rmsToTruth (const CloudT &cloud, const test::GroundTruth &truth)
 // same (filtered) input. It needs the graph's k from the noise: with 48 neighbours the frames tilt with the noise
 // (seed 1: torus 1 % 0.30 % vs MLS 0.31 %, box 0.25 vs 0.25, fandisk 0.32 vs 0.34). Measured, seed 21, ours / MLS:
 // 1 % noise: torus 0.127 / 0.320 %, box 0.171 / 0.246, fandisk 0.215 / 0.342 (k 128, the box 96); 2 %: torus
-// 0.227 / 1.423, box 0.401 / 0.889, fandisk 0.592 / 1.172 (rows of 128 from a subset, 470-512 wide; with the 128
-// nearest 0.713, 0.480, 0.727).
+// 0.275 / 1.423, box 0.373 / 0.889, fandisk 0.735 / 1.172 (rows of 128 from a subset 881, 404, 889 wide; at most
+// 512 wide, before the radius bound: 0.227, 0.401, 0.592; with the 128 nearest 0.713, 0.480, 0.727).
 void expectHeavyNoiseBeatsMovingLeastSquares (const std::string &name, double outliers)
 {
   const test::MatrixShape shape = test::matrixShape (name, std::string (BAYESMESH_DATA_DIR) + "/fandisk.off");
