@@ -47,7 +47,7 @@ constexpr double kWidestRadius = 0.033;          // the neighbourhood at most 0.
 constexpr int kNoiseRounds = 5;                  // widenings of the noise measure at most
 constexpr double kSettledGrowth = 1.3;           // see neighbourhoodForNoise
 constexpr double kOneSheetKurtosis = 2.4;        // see neighbourhoodForNoise
-constexpr double kRobustPerNoise = 1.0;         // the robust weights' scale at least the noise deviation
+constexpr double kRobustPerNoise = 1.0;          // the robust weights' scale at least the noise deviation
 constexpr int kNoiseProbe = 96;                  // the first measurement's neighbourhood
 constexpr std::size_t kNoiseSamples = 2000;      // points it is measured at
 constexpr std::size_t kNoiseAnswers = 4000000;   // neighbours found for it at most (as far as the samples allow)
@@ -218,7 +218,8 @@ NoiseMeasure measureNoise (const std::vector<float> &xyz, int k, int threads)
     const Eigen::Vector3d l = eig.eigenvalues ();
     if (l[0] > 0.0)
     {
-      // The spread across the surface, as its kurtosis: 3 for one noisy sheet, about 2 for two sheets 3 deviations apart.
+      // The spread across the surface, as its kurtosis: 3 for one noisy sheet (about 2.5 cut by the ball), about 2
+      // for two sheets 3 deviations apart.
       const Eigen::Vector3d normal = eig.eigenvectors ().col (0), centre = sum / count;
       double fourth = 0.0;
       for (int j = 0; j < count; ++j)
@@ -256,10 +257,10 @@ NoiseMeasure measureNoise (const std::vector<float> &xyz, int k, int threads)
 // underestimates it), until a widening raises the measure by less than kSettledGrowth (noise is the same at every
 // width once the neighbourhood is wider than it) or asks for no wider one. Its radius, sqrt (kNeighboursPerNoise /
 // pi) = 2.5 noise deviations, is at most kWidestRadius x the diagonal: wider, the frames blend across creases
-// (fandisk at 2 % noise: RMS 0.91 % with all it asked for, 0.60 % with a radius of 0.033). The measure alone cannot
-// tell a thin part from noise (the plate at 1 % noise, faces 3 deviations apart, measured as a thicker sheet and
-// asked for a neighbourhood that merged its faces: RMS 1.30 % against 0.51 % with the 128 nearest); the spread's
-// shape can: across one noisy sheet, cut by the neighbourhood's ball, its kurtosis was 2.50-2.57 once settled
+// (fandisk at 2 % noise: RMS 0.91 % with all it asked for, 1,200; 0.71 % at this bound, 820; 0.60 % at 512). The
+// measure alone cannot tell a thin part from noise (the plate at 1 % noise, faces 3 deviations apart, measured as
+// a thicker sheet and asked for a neighbourhood that merged its faces: RMS 1.30 % against 0.51 % with the 128
+// nearest); the spread's shape can: across one noisy sheet, cut by the neighbourhood's ball, its kurtosis was 2.50-2.57 once settled
 // (sphere, cylinder, box, torus, fandisk at 1-2 % noise, 100,000 to 2,000,000 points), across the plate's two
 // faces 2.12-2.22. Below kOneSheetKurtosis, or not settled within kNoiseRounds, no wider neighbourhood than the
 // widest step is asked for. At 2M points the noise spans 11 spacings: the first measure was 9x too low and settled
