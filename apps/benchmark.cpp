@@ -95,14 +95,15 @@ struct Accuracy
         continue;
       const std::size_t i = first_kept[j];
       const std::size_t o = out++;
-      if (!sample.is_outlier[i] || truth.distance (sample.cloud->points[i].getVector3fMap ().cast<double> ()) <= 3.0 * noise)
+      const Eigen::Vector3d input = sample.cloud->points[i].getVector3fMap ().cast<double> ();
+      if (!sample.is_outlier[i] || truth.distance (input) <= 3.0 * noise)
         continue;
       ++kept;
       if (o < shrunk.size () && truth.distance (shrunk[o].getVector3fMap ().template cast<double> ()) > 3.0 * noise)
         ++still_off;
     }
-    std::printf ("  outliers farther than 3 noise deviations kept: %zu, of which still that far after the shrink: %zu\n",
-                 kept, still_off);
+    std::printf ("  outliers farther than 3 noise deviations kept: %zu, of which still that far after the shrink: "
+                 "%zu\n", kept, still_off);
   }
 
   // A cloud's distance to the truth, fractions of the diagonal: RMS, 99th percentile, and the RMS of the points

@@ -262,10 +262,10 @@ NoiseMeasure measureNoise (const std::vector<float> &xyz, int k, int threads)
 // a thicker sheet and asked for a neighbourhood that merged its faces: RMS 1.30 % against 0.51 % with the 128
 // nearest); the spread's shape can: across one noisy sheet, cut by the neighbourhood's ball, its kurtosis was
 // 2.50-2.57 once settled (sphere, cylinder, box, torus, fandisk at 1-2 % noise, 100,000 to 2,000,000 points),
-// across the plate's two faces 2.12-2.22. Below kOneSheetKurtosis, or not settled within kNoiseRounds, no wider neighbourhood than the
-// widest step is asked for. At 2M points the noise spans 11 spacings: the first measure was 9x too low and settled
-// after three widenings; 2M torus, 1 % noise: RMS to the truth 0.078 % against 0.55 % with the earlier two
-// widenings and at most 512 points.
+// across the plate's two faces 2.12-2.22. Below kOneSheetKurtosis, or not settled within kNoiseRounds, no wider
+// neighbourhood than the widest step is asked for. At 2M points the noise spans 11 spacings: the first measure was
+// 9x too low and settled after three widenings; 2M torus, 1 % noise: RMS to the truth 0.078 % against 0.55 % with
+// the earlier two widenings and at most 512 points.
 double neighbourhoodForNoise (const std::vector<float> &xyz, int threads, NoiseMeasure &noise)
 {
   Eigen::Array3f low = Eigen::Array3f::Constant (std::numeric_limits<float>::max ()), high = -low;
