@@ -80,20 +80,17 @@ struct Accuracy
   }
 
   // Where the kept outliers farther than 3 noise deviations ended: the shrink pulls those near the surface onto it
-  // (then they are surface points of the output), the rest stay where they were.
+  // (then they are surface points of the output), the rest stay where they were. \a shrunk holds the points of
+  // \a first_kept that \a removed (per input point, both filters) does not, in order.
   template <typename CloudT>
-  void printKeptOutliers (const std::vector<int> &first_kept, const pcl::Indices &shrink_removed,
+  void printKeptOutliers (const std::vector<int> &first_kept, const std::vector<std::uint8_t> &removed,
                           const CloudT &shrunk) const
   {
-    std::vector<std::uint8_t> gone (first_kept.size (), 0);
-    for (const auto j : shrink_removed)
-      gone[j] = 1;
     std::size_t kept = 0, still_off = 0, out = 0;
-    for (std::size_t j = 0; j < first_kept.size (); ++j)
+    for (const int i : first_kept)
     {
-      if (gone[j])
+      if (removed[i])
         continue;
-      const std::size_t i = first_kept[j];
       const std::size_t o = out++;
       const Eigen::Vector3d input = sample.cloud->points[i].getVector3fMap ().cast<double> ();
       if (!sample.is_outlier[i] || truth.distance (input) <= 3.0 * noise)
@@ -289,7 +286,7 @@ int main (int argc, char **argv)
         for (const auto j : shrink.getRemovedIndices ())
           removed[first_kept[j]] = 1;
         check->printRemoved ("both filters", removed);
-        check->printKeptOutliers (first_kept, shrink.getRemovedIndices (), result);
+        check->printKeptOutliers (first_kept, removed, result);
         check->printShrunk (result);
       }
       const auto &t = shrink.getTimings ();

@@ -1,6 +1,7 @@
 #include <bayesmesh/bayesian_shrink_core.h>
 #include <bayesmesh/kernel_density.h>
 #include <bayesmesh/neighbours.h>
+#include <bayesmesh/unit_frame.h>
 
 #include <Eigen/Eigenvalues>
 #include <omp.h>
@@ -268,14 +269,10 @@ NoiseMeasure measureNoise (const std::vector<float> &xyz, int k, int threads)
 // the earlier two widenings and at most 512 points.
 double neighbourhoodForNoise (const std::vector<float> &xyz, int threads, NoiseMeasure &noise)
 {
-  Eigen::Array3f low = Eigen::Array3f::Constant (std::numeric_limits<float>::max ()), high = -low;
+  Bounds box;
   for (std::size_t i = 0; i + 2 < xyz.size (); i += 3)
-  {
-    const Eigen::Array3f p (xyz[i], xyz[i + 1], xyz[i + 2]);
-    low = low.min (p);
-    high = high.max (p);
-  }
-  const double widest_radius = kWidestRadius * (high - low).matrix ().norm ();
+    box.add (xyz[i], xyz[i + 1], xyz[i + 2]);
+  const double widest_radius = box.empty () ? 0.0 : kWidestRadius * (box.max () - box.min ()).norm ();
   auto wanted = [&] (const NoiseMeasure &at) {
     const double radius = std::sqrt (kNeighboursPerNoise / M_PI) * at.deviation;
     const double narrowed = radius > widest_radius ? std::pow (widest_radius / radius, 2) : 1.0;
@@ -340,13 +337,12 @@ void shrinkPoints (ShrinkState &state, const std::vector<float> &densities, doub
   auto since = [] (Clock::time_point start) { return std::chrono::duration<double> (Clock::now () - start).count (); };
   auto start = Clock::now ();
   state.graph_seconds = state.frames_seconds = state.updates_seconds = 0.0;
-  state.noise_ratio = state.noise_deviation = 0.0;
+  state.noise_ratio = 0.0;
   NoiseMeasure noise;
   const double wanted = o.neighbours > 0 ? o.neighbours
                         : m >= 3       ? neighbourhoodForNoise (unique.xyz, o.threads, noise)
                                        : kNeighbourSteps[0];
   state.noise_ratio = noise.ratio;
-  state.noise_deviation = noise.deviation;
   // Given, k is the row; from the noise, a neighbourhood over three times the widest step is a thinned subset's.
   const bool thinned = o.neighbours <= 0 && wanted > 3 * kNeighbourSteps[std::size (kNeighbourSteps) - 1];
   const int k = o.neighbours > 0 ? o.neighbours : rowForNeighbourhood (wanted);

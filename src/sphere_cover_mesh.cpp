@@ -908,15 +908,15 @@ void RestrictedDelaunay::carve ()
       // An open side meets the surface where the points have a border: inside tetrahedra at the bounding
       // vertices with none of their vertices at one are the points' planes continued past a sharp crease
       // (fandisk at 0.2 % noise: a sliver along its acute crease left open) or over a hole, a wrong vote.
-      bool rim = false;
-      for (std::size_t i = 0; i < members.size () && !rim; ++i)
+      bool open_side = false;
+      for (std::size_t i = 0; members.size () >= kMinOpenSide && i < members.size () && !open_side; ++i)
         for (const int v : dt.tet (members[i]))
           if (real (v) && nearRim (v))
           {
-            rim = true;
+            open_side = true;
             break;
           }
-      if (members.size () < kMinOpenSide || !rim)
+      if (!open_side)
         for (const int t : members)
           inside[t] = 0;
     }
