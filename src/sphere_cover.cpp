@@ -10,6 +10,17 @@
 
 namespace bayesmesh {
 
+namespace {
+
+// A sphere's quadric (7) solves for up to 3 directions; its error says whether the points agree on a surface only
+// with as many planes again. A sphere of fewer points is no fit: at heavy noise such spheres sit on stragglers the
+// shrink left beside the surface and in gaps between its points, and their vertices made handles (measured:
+// fandisk and octahedron, 1 % noise, 20 % outliers, tolerances 0.0005 and 0.001, seeds 1-2: 5 of 8 meshes valid
+// with no bound, 8 of 8 at 5 or 6 points, 6 of 8 at 8, whose covers also thin out).
+constexpr std::size_t kMinSpherePoints = 6;
+
+}  // namespace
+
 struct SphereCover::Fit
 {
   Eigen::Vector3f vertex;
@@ -184,6 +195,7 @@ bool SphereCover::sphereAt (std::size_t centre, CoverSphere &sphere) const
   // Grow by doubling while the fit stays good, then bisect the last step.
   float radius = r_min_, searched = r_min_;
   Fit best = fitAt (c, r_min_, inside, d2);
+  std::size_t best_points = inside.size ();
   for (float r = 2.0f * r_min_; r <= r_max_; r *= 2.0f)
   {
     const Fit f = fitAt (c, r, inside, d2);
@@ -192,6 +204,7 @@ bool SphereCover::sphereAt (std::size_t centre, CoverSphere &sphere) const
       break;
     radius = r;
     best = f;
+    best_points = inside.size ();
   }
   // The bisection's radii lie within the last one tried: its points, in the search's order, filtered by
   // distance, are the points (in the same order: the kd-tree visits its cells in one order whatever the
@@ -214,12 +227,15 @@ bool SphereCover::sphereAt (std::size_t centre, CoverSphere &sphere) const
     {
       lo_r = radius = mid;
       best = f;
+      best_points = inside.size ();
     }
     else
       hi_r = mid;
   }
   if (!best.valid)
     return false;  // too few weighted points even at the smallest radius: the point stands alone
+  if (best_points < kMinSpherePoints)
+    return false;  // a straggler the shrink left off the surface, or a gap: its neighbours' spheres cover it
   sphere = {centre, radius, best.vertex, best.normal, best.error};
   return true;
 }

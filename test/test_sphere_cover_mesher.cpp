@@ -415,6 +415,20 @@ TEST (SphereCoverMesher, NoOpenBorderWhereThePointsHaveNone)
   }
 }
 
+// At 1 % noise the shrink leaves stragglers beside the surface and gaps between its points; a sphere there of a
+// few points fits them whatever they are, and its vertex off the surface made a handle (fandisk, 20 % outliers,
+// seed 1, tolerance 0.0005: Euler 0 with spheres of any size; with at least 6 points a sphere, 2).
+TEST (SphereCoverMesher, NoHandlesFromSpheresOfAFewStragglers)
+{
+  const test::MatrixShape shape = test::matrixShape ("fandisk", std::string (BAYESMESH_DATA_DIR) + "/fandisk.off");
+  const MatrixRun run = runMatrixShape (shape, 0.01, 0.2, 0.0005, 1);
+  expectValid (run.mesh, shape.euler, "fandisk, 1 % noise, 20 % outliers, tolerance 0.0005");
+  test::EvaluationOptions eo;
+  eo.samples = 50000;
+  const test::MeshAccuracy a = test::evaluateMesh (*shape.truth, run.mesh.vertices, run.mesh.triangles, eo);
+  EXPECT_LE (a.p99, run.shrunk_p99 + 2.0 * 0.0005);
+}
+
 TEST (SphereCoverMesher, SharpCornersAndEdgesOfCadShapes)
 {
   // The octahedron's six corners stay on the mesh (within 1 % of the diagonal), and fandisk's sharp edges keep
