@@ -28,6 +28,7 @@ struct SphereCover::Fit
   float error = 0.0f;
   bool valid = false;
   bool inside = false;  // the quadric's full minimiser lies within the sphere, near its points
+  std::size_t points = 0;  // within the sphere
 };
 
 // The quadric (7) of the points within r of the centre c: A = sum w^2 n n^T, b = sum w^2 n (n . d), d = p - c.
@@ -98,6 +99,7 @@ SphereCover::Fit SphereCover::fitAmong (const Eigen::Vector3f &c, float r, const
   fit.normal = eig.eigenvectors ().col (2).cast<float> ();
   fit.error = static_cast<float> (std::sqrt (e));
   fit.valid = true;
+  fit.points = inside.size ();
   return fit;
 }
 
@@ -195,7 +197,6 @@ bool SphereCover::sphereAt (std::size_t centre, CoverSphere &sphere) const
   // Grow by doubling while the fit stays good, then bisect the last step.
   float radius = r_min_, searched = r_min_;
   Fit best = fitAt (c, r_min_, inside, d2);
-  std::size_t best_points = inside.size ();
   for (float r = 2.0f * r_min_; r <= r_max_; r *= 2.0f)
   {
     const Fit f = fitAt (c, r, inside, d2);
@@ -204,7 +205,6 @@ bool SphereCover::sphereAt (std::size_t centre, CoverSphere &sphere) const
       break;
     radius = r;
     best = f;
-    best_points = inside.size ();
   }
   // The bisection's radii lie within the last one tried: its points, in the search's order, filtered by
   // distance, are the points (in the same order: the kd-tree visits its cells in one order whatever the
@@ -227,14 +227,13 @@ bool SphereCover::sphereAt (std::size_t centre, CoverSphere &sphere) const
     {
       lo_r = radius = mid;
       best = f;
-      best_points = inside.size ();
     }
     else
       hi_r = mid;
   }
   if (!best.valid)
     return false;  // too few weighted points even at the smallest radius: the point stands alone
-  if (best_points < kMinSpherePoints)
+  if (best.points < kMinSpherePoints)
     return false;  // a straggler the shrink left off the surface, or a gap: its neighbours' spheres cover it
   sphere = {centre, radius, best.vertex, best.normal, best.error};
   return true;
