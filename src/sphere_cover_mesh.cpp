@@ -37,11 +37,14 @@ constexpr std::size_t kFillVertex = std::numeric_limits<std::size_t>::max ();
 constexpr double kOversizedFill = 0.8;
 // A face whose circumradius exceeds this many times its vertices' largest sphere is wider than they reach.
 constexpr double kOversizedFace = 1.0;
-// The crease pass may move a vertex's fan away from the points of its cell by this many sample spacings on
-// average: about the shrink's rounding of a real crease. The dragon's coarse mesh shows false creases on curved
-// parts, whose moves go farther (measured: points farther than 0.5 % of the diagonal from the mesh 3.7 -> 1.7 %,
-// 1.2 % with no move at all; fandisk's edge normal error 15.9 -> 16.3 degrees, greedy's 35.6).
-constexpr double kCreaseRounding = 3.0;
+// The crease pass (its moves and its flips) may take a vertex's fan away from the points of its cell by this
+// many sample spacings on average: about the shrink's rounding of a real crease. Moves and flips beyond it are
+// false creases: on fandisk's curved parts they put the mesh farther from the true surface than its tolerance
+// allows (measured at 0.2 % noise, tolerances 0.0005-0.005: 47 of 72 meshes within it at 3 spacings for the
+// moves and no bound on flips, 72 of 72 at 2 for both; the box's edge normal error 1.8-19.0 -> 2.3-20.2
+// degrees). On the dragon's coarse mesh, points farther than 0.5 % of the diagonal from the mesh: 3.7 % with
+// every move kept, 1.2 % with none.
+constexpr double kCreaseRounding = 2.0;
 // Fewer inside tetrahedra than this, together at the bounding vertices, are no open side of the surface
 // (measured: a lone one on fandisk's hull, a wrong vote; groups of two at the rim of a small open dome).
 constexpr std::size_t kMinOpenSide = 2;
@@ -2034,14 +2037,50 @@ void RestrictedDelaunay::sharpen ()
   CreaseSharpeningOptions crease_options;
   crease_options.threads = o.threads;
   sharpenCreases (moved, sharpened, crease_options);
+  // Edges by their triangles, for the patches of flipped triangles that are put back whole (each connected
+  // group of changed triangles has the border it had, so restoring all of it restores the mesh there exactly).
+  std::unordered_map<std::uint64_t, std::vector<int>> edge_faces;
+  auto indexEdges = [&] {
+    edge_faces.clear ();
+    for (std::size_t t = 0; t < sharpened.size (); ++t)
+      for (int e = 0; e < 3; ++e)
+        edge_faces[edgeKey (sharpened[t][e], sharpened[t][(e + 1) % 3])].push_back (static_cast<int> (t));
+  };
+  indexEdges ();
+  auto changed = [&] (std::size_t t) { return sharpened[t] != tris[t]; };
+  std::vector<char> in_patch (sharpened.size (), 0);  // (a restored patch is unchanged: never entered again)
+  auto restorePatch = [&] (std::size_t seed) {
+    if (in_patch[seed] || !changed (seed))
+      return;
+    std::vector<std::size_t> patch{seed};
+    in_patch[seed] = 1;
+    for (std::size_t i = 0; i < patch.size (); ++i)
+      for (int e = 0; e < 3; ++e)
+        for (const int u : edge_faces[edgeKey (sharpened[patch[i]][e], sharpened[patch[i]][(e + 1) % 3])])
+          if (!in_patch[u] && changed (u))
+          {
+            in_patch[u] = 1;
+            patch.push_back (u);
+          }
+    for (const auto t : patch)
+    {
+      for (const int v : sharpened[t])
+        moved[v] = vertex_out[v];
+      sharpened[t] = tris[t];
+      for (const int v : sharpened[t])
+        moved[v] = vertex_out[v];
+    }
+  };
   // A vertex moved away from the points it stands for (a coarse mesh of a smooth part has false creases,
   // measured: a torus's vertices pulled 0.15 of the diagonal into its hole) goes back, as the cover would never
   // have put it there.
   {
     std::vector<int> near;
     const float reach = cover.reach () + sample_spacing;  // (the nearest sample point may be a spacing off)
-    // A move must keep the vertex's fan near the points it stands for (measured on the dragon: the points
-    // farther than 0.5 % of the diagonal from the mesh went from 1.2 to 3.7 % when every move was kept).
+    // Neither a move nor a flip may take a vertex's fan farther from the points it stands for than the shrink's
+    // rounding of a crease (kCreaseRounding): a move that does goes back, a flip that does is undone with its
+    // patch (measured on the dragon: the points farther than 0.5 % of the diagonal from the mesh went from 1.2
+    // to 3.7 % when every move was kept).
     {
       const std::vector<std::vector<int>> fan_before = facesOfVertices (tris, moved.size ()),
                                           fan_after = facesOfVertices (sharpened, moved.size ());
@@ -2069,12 +2108,21 @@ void RestrictedDelaunay::sharpen ()
       std::vector<char> back (moved.size (), 0);
 #pragma omp parallel for schedule(dynamic, 64) num_threads(threadCount (o.threads))
       for (std::size_t v = 0; v < moved.size (); ++v)
-        if (moved[v] != vertex_out[v] && !cell[v].empty () && !fan_after[v].empty ())
+      {
+        bool flipped = false;
+        for (const int t : fan_after[v])
+          flipped = flipped || changed (t);
+        if ((moved[v] != vertex_out[v] || flipped) && !cell[v].empty () && !fan_after[v].empty ())
           back[v] = meanDistance (static_cast<int> (v), moved, sharpened, fan_after[v]) >
                     meanDistance (static_cast<int> (v), vertex_out, tris, fan_before[v]) + kCreaseRounding * sample_spacing;
+      }
       for (std::size_t v = 0; v < moved.size (); ++v)
         if (back[v])
+        {
           moved[v] = vertex_out[v];
+          for (const int t : fan_after[v])
+            restorePatch (t);
+        }
     }
     for (std::size_t v = 0; v < moved.size (); ++v)
     {
@@ -2086,17 +2134,8 @@ void RestrictedDelaunay::sharpen ()
     }
   }
   // Where triangles now cut each other, their vertices go back, and where that is not enough, the flips
-  // around them: each connected group of flipped triangles is a patch with the border it had, so putting all
-  // of its triangles back restores the mesh there exactly. A few rounds; if cuts are left, no crease pass.
-  std::unordered_map<std::uint64_t, std::vector<int>> edge_faces;
-  auto indexEdges = [&] {
-    edge_faces.clear ();
-    for (std::size_t t = 0; t < sharpened.size (); ++t)
-      for (int e = 0; e < 3; ++e)
-        edge_faces[edgeKey (sharpened[t][e], sharpened[t][(e + 1) % 3])].push_back (static_cast<int> (t));
-  };
+  // around them, patch by patch. A few rounds; if cuts are left, no crease pass.
   indexEdges ();
-  auto changed = [&] (std::size_t t) { return sharpened[t] != tris[t]; };
   // The surface before is free of cuts (its faces are Delaunay faces): only moved or flipped triangles can cut.
   auto cuts = [&] {
     std::vector<char> touched (sharpened.size (), 0);
@@ -2131,30 +2170,9 @@ void RestrictedDelaunay::sharpen ()
           }
     if (moved_back && round < 4)
       continue;
-    // (A patch once restored is unchanged, so later patches never enter it: one mark per round will do.)
-    std::vector<char> in_patch (sharpened.size (), 0);
     for (const auto &pr : pairs)
       for (const auto seed : {pr.first, pr.second})
-      {
-        if (!changed (seed))
-          continue;
-        std::vector<std::size_t> patch{seed};
-        in_patch[seed] = 1;
-        for (std::size_t i = 0; i < patch.size (); ++i)
-          for (int e = 0; e < 3; ++e)
-            for (const int u : edge_faces[edgeKey (sharpened[patch[i]][e], sharpened[patch[i]][(e + 1) % 3])])
-              if (!in_patch[u] && changed (u))
-              {
-                in_patch[u] = 1;
-                patch.push_back (u);
-              }
-        for (const auto t : patch)
-        {
-          sharpened[t] = tris[t];
-          for (const int v : sharpened[t])
-            moved[v] = vertex_out[v];
-        }
-      }
+        restorePatch (seed);
     indexEdges ();
   }
   if (cuts ().empty () && sameBorders (tris, sharpened))

@@ -429,6 +429,21 @@ TEST (SphereCoverMesher, NoHandlesFromSpheresOfAFewStragglers)
   EXPECT_LE (a.p99, run.shrunk_p99 + 2.0 * 0.0005);
 }
 
+TEST (SphereCoverMesher, CreasePassKeepsTheTolerance)
+{
+  // At light noise the normal filter sees creases on fandisk's curved parts beside its edges too; the crease
+  // pass must not move or flip the mesh there farther from the points than the shrink's rounding. Measured at
+  // 0.2 % noise, tolerance 0.002, seed 1: p99 0.697 % of the diagonal with flips unbounded and moves bounded
+  // at 3 spacings, 0.395 % now, against 0.190 + 0.4 allowed.
+  const test::MatrixShape shape = test::matrixShape ("fandisk", std::string (BAYESMESH_DATA_DIR) + "/fandisk.off");
+  const MatrixRun run = runMatrixShape (shape, 0.002, 0.0, 0.002, 1);
+  expectValid (run.mesh, shape.euler, "fandisk, 0.2 % noise, tolerance 0.002");
+  test::EvaluationOptions eo;
+  eo.samples = 50000;
+  const test::MeshAccuracy a = test::evaluateMesh (*shape.truth, run.mesh.vertices, run.mesh.triangles, eo);
+  EXPECT_LE (a.p99, run.shrunk_p99 + 2.0 * 0.002);
+}
+
 TEST (SphereCoverMesher, SharpCornersAndEdgesOfCadShapes)
 {
   // The octahedron's six corners stay on the mesh (within 1 % of the diagonal), and fandisk's sharp edges keep
