@@ -12,7 +12,7 @@ int main (int argc, char **argv)
   const std::vector<app::Option> options = {
       {"-tolerance", "T", "error tolerance of a sphere, times the bounding-box diagonal", "0.002"},
       {"-max_hole", "H", "fill holes of at most H boundary edges at the default tolerance (H x sqrt (0.002 / T) at T; open borders never)", "200"},
-      {"-threads", "N", "OpenMP threads for normals, 0 = all cores", "0"},
+      {"-threads", "N", "OpenMP threads (normals and mesher), 0 = all cores", "0"},
   };
   return app::run ([&] {
     const app::Arguments args (argc, argv, options);
@@ -38,7 +38,8 @@ int main (int argc, char **argv)
     std::printf ("loaded %zu points with normals from %s in %.3f s\n", cloud->size (), in.c_str (), watch.seconds ());
 
     app::Stopwatch mesh_time;
-    const app::MeshResult m = app::meshAndWrite (cloud, tolerance, args.integer ("-max_hole", 200), out, frame);
+    const app::MeshResult m = app::meshAndWrite (cloud, tolerance, args.integer ("-max_hole", 200), out, frame,
+                                                 args.integer ("-threads", 0));
     const MeshReport &r = m.report;
     std::printf ("mesh: %zu spheres, %zu vertices, %zu triangles, %zu boundary edges, %zu non-manifold edges, "
                  "%zu components, Euler %ld, %zu self-intersecting pairs, %.3f s\n%s\n",
