@@ -41,7 +41,7 @@ constexpr double kOversizedFace = 1.0;
 // many sample spacings on average: about the shrink's rounding of a real crease. Moves and flips beyond it are
 // false creases: on fandisk's curved parts they put the mesh farther from the true surface than its tolerance
 // allows (measured at 0.2 % noise, tolerances 0.0005-0.005: 47 of 72 meshes within it at 3 spacings for the
-// moves and no bound on flips, 72 of 72 at 2 for both; the box's edge normal error 1.8-19.0 -> 2.3-20.2
+// moves and no bound on flips, 72 of 72 at 2 for both; the box's edge normal error 1.8-19.0 -> 2.5-20.2
 // degrees). On the dragon's coarse mesh, points farther than 0.5 % of the diagonal from the mesh: 3.7 % with
 // every move kept, 1.2 % with none.
 constexpr double kCreaseRounding = 2.0;

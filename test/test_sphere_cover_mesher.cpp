@@ -448,8 +448,8 @@ TEST (SphereCoverMesher, SharpCornersAndEdgesOfCadShapes)
 {
   // The octahedron's six corners stay on the mesh (within 1 % of the diagonal), and fandisk's sharp edges keep
   // their faces' normals: the triangles within 1 % of the diagonal of an edge at most half PCL greedy's error.
-  // Measured at tolerance 0.0005, seed 1: the farthest corner 0.93 % of the diagonal (0.67-0.93 % over
-  // tolerances 0.0005-0.005 and seeds 1-2 in bayesmesh_matrix); fandisk 16.3 degrees, greedy 35.6.
+  // Measured at tolerance 0.0005, seed 1: the farthest corner 0.89 % of the diagonal (0.27-0.89 % over
+  // tolerances 0.0005-0.005 and seeds 1-2 in bayesmesh_matrix); fandisk 17.5 degrees, greedy 35.6.
   const std::string fandisk_path = std::string (BAYESMESH_DATA_DIR) + "/fandisk.off";
   const test::MatrixShape octahedron = test::matrixShape ("octahedron", fandisk_path);
   const Mesh m = runMatrixShape (octahedron, 0.005, 0.05, 0.0005).mesh;
