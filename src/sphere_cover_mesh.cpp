@@ -2079,8 +2079,7 @@ void RestrictedDelaunay::sharpen ()
     const float reach = cover.reach () + sample_spacing;  // (the nearest sample point may be a spacing off)
     // Neither a move nor a flip may take a vertex's fan farther from the points it stands for than the shrink's
     // rounding of a crease (kCreaseRounding): a move that does goes back, a flip that does is undone with its
-    // patch (measured on the dragon: the points farther than 0.5 % of the diagonal from the mesh went from 1.2
-    // to 3.7 % when every move was kept).
+    // patch.
     {
       const std::vector<std::vector<int>> fan_before = facesOfVertices (tris, moved.size ()),
                                           fan_after = facesOfVertices (sharpened, moved.size ());

@@ -365,6 +365,20 @@ void expectValid (const Mesh &m, long euler, const std::string &what)
   EXPECT_EQ (r.intersecting_pairs, 0u) << what;
 }
 
+// A matrix run (fandisk from test/data) is valid and within its tolerance: its p99 distance to the truth at most
+// the shrunk points' plus 2 x tolerance (the diagonal being 1).
+void expectValidWithinTolerance (const std::string &name, double noise, double outliers, double tolerance,
+                                 std::uint64_t seed, const std::string &what)
+{
+  const test::MatrixShape shape = test::matrixShape (name, std::string (BAYESMESH_DATA_DIR) + "/fandisk.off");
+  const MatrixRun run = runMatrixShape (shape, noise, outliers, tolerance, seed);
+  expectValid (run.mesh, shape.euler, what);
+  test::EvaluationOptions eo;
+  eo.samples = 50000;
+  const test::MeshAccuracy a = test::evaluateMesh (*shape.truth, run.mesh.vertices, run.mesh.triangles, eo);
+  EXPECT_LE (a.p99, run.shrunk_p99 + 2.0 * tolerance) << what;
+}
+
 }  // namespace
 
 TEST (SphereCoverMesher, RobustnessMatrixSubset)
@@ -391,13 +405,7 @@ TEST (SphereCoverMesher, RobustnessMatrixSubset)
   {
     const std::string what = std::string (c.shape) + " noise " + std::to_string (c.noise) + " tolerance " +
                              std::to_string (c.tolerance) + " seed " + std::to_string (c.seed);
-    const test::MatrixShape shape = test::matrixShape (c.shape, std::string (BAYESMESH_DATA_DIR) + "/fandisk.off");
-    const MatrixRun run = runMatrixShape (shape, c.noise, c.outliers, c.tolerance, c.seed);
-    expectValid (run.mesh, shape.euler, what);
-    test::EvaluationOptions eo;
-    eo.samples = 50000;
-    const test::MeshAccuracy a = test::evaluateMesh (*shape.truth, run.mesh.vertices, run.mesh.triangles, eo);
-    EXPECT_LE (a.p99, run.shrunk_p99 + 2.0 * c.tolerance) << what;
+    expectValidWithinTolerance (c.shape, c.noise, c.outliers, c.tolerance, c.seed, what);
   }
 }
 
@@ -420,13 +428,7 @@ TEST (SphereCoverMesher, NoOpenBorderWhereThePointsHaveNone)
 // seed 1, tolerance 0.0005: Euler 0 with spheres of any size; with at least 6 points a sphere, 2).
 TEST (SphereCoverMesher, NoHandlesFromSpheresOfAFewStragglers)
 {
-  const test::MatrixShape shape = test::matrixShape ("fandisk", std::string (BAYESMESH_DATA_DIR) + "/fandisk.off");
-  const MatrixRun run = runMatrixShape (shape, 0.01, 0.2, 0.0005, 1);
-  expectValid (run.mesh, shape.euler, "fandisk, 1 % noise, 20 % outliers, tolerance 0.0005");
-  test::EvaluationOptions eo;
-  eo.samples = 50000;
-  const test::MeshAccuracy a = test::evaluateMesh (*shape.truth, run.mesh.vertices, run.mesh.triangles, eo);
-  EXPECT_LE (a.p99, run.shrunk_p99 + 2.0 * 0.0005);
+  expectValidWithinTolerance ("fandisk", 0.01, 0.2, 0.0005, 1, "fandisk, 1 % noise, 20 % outliers, tolerance 0.0005");
 }
 
 TEST (SphereCoverMesher, CreasePassKeepsTheTolerance)
@@ -435,13 +437,7 @@ TEST (SphereCoverMesher, CreasePassKeepsTheTolerance)
   // pass must not move or flip the mesh there farther from the points than the shrink's rounding. Measured at
   // 0.2 % noise, tolerance 0.002, seed 1: p99 0.697 % of the diagonal with flips unbounded and moves bounded
   // at 3 spacings, 0.395 % now, against 0.190 + 0.4 allowed.
-  const test::MatrixShape shape = test::matrixShape ("fandisk", std::string (BAYESMESH_DATA_DIR) + "/fandisk.off");
-  const MatrixRun run = runMatrixShape (shape, 0.002, 0.0, 0.002, 1);
-  expectValid (run.mesh, shape.euler, "fandisk, 0.2 % noise, tolerance 0.002");
-  test::EvaluationOptions eo;
-  eo.samples = 50000;
-  const test::MeshAccuracy a = test::evaluateMesh (*shape.truth, run.mesh.vertices, run.mesh.triangles, eo);
-  EXPECT_LE (a.p99, run.shrunk_p99 + 2.0 * 0.002);
+  expectValidWithinTolerance ("fandisk", 0.002, 0.0, 0.002, 1, "fandisk, 0.2 % noise, tolerance 0.002");
 }
 
 TEST (SphereCoverMesher, SharpCornersAndEdgesOfCadShapes)
