@@ -64,6 +64,13 @@ constexpr int kOrientingNeighbours = 8;
 // groups of fewer points than this, or than kMinClosedFragment of all, are clumps of outliers, not surface.
 constexpr float kDetachedSpacings = 12.0f;
 constexpr std::size_t kMinGroupPoints = 16;
+// Nested closed groups (a hollow ball's inner wall): the winding number of a group's oriented points, summed over
+// at most kWindingPoints of them, at kWindingProbes of its own points moved kWindingOffset spacings of those inside
+// and outside tells a closed surface (about 1 and 0) from an open patch (about +-1/2); a group whose probes lie
+// inside another closed group bounds a cavity there.
+constexpr std::size_t kWindingPoints = 4096, kWindingProbes = 32;
+constexpr float kWindingOffset = 4.0f;
+constexpr double kClosedOutside = 0.2;  // |winding outside| / winding inside below this: closed
 // The nearest vertices looked up for each point.
 constexpr int kNearestVertices = 8;
 // Shrunk points whose tangent planes decide a circumcentre's side, found within this slack of the nearest
@@ -203,6 +210,14 @@ private:
   void nearestVertices ();
   void orientNormals ();
   void orientPoints ();
+  void turnCavities (std::vector<char> &turn);
+  /** The points of each group (indices into points). */
+  std::vector<std::vector<std::size_t>> groupMembers () const;
+  /** The generalised winding number (unnormalised: each point an equal area) of the oriented points \a surface
+    * at \a q. */
+  double winding (const std::vector<std::size_t> &surface, const Eigen::Vector3f &q) const;
+  /** Per group, the winding just inside it if it is closed, else 0. */
+  std::vector<double> closedLevels () const;
   /** Hoppe's signed distance at x: the mean over the nearest shrunk points of their oriented planes' (scratch
     * \a near). */
   double signedDistance (const Eigen::Vector3d &x, std::vector<int> &near) const;
@@ -261,6 +276,7 @@ private:
   std::vector<std::size_t> group_size;   // per group, its points
   std::vector<double> group_volume;      // per group, sum n . (p - centroid) / sum |p - centroid| (facing out)
   bool groups_decided = false;           // whether orientNormals has related the groups
+  std::vector<char> cavity_group;        // per group: it is a cavity's wall, facing in (turnCavities)
   std::vector<int> vertex_ids;           // DT vertex of each row of the nearest-vertex search
   std::vector<int> point_vertex;         // per point, its kNearestVertices nearest (rows of vertex_ids)
   std::vector<float> point_vertex_d2;
@@ -699,12 +715,112 @@ void RestrictedDelaunay::orientNormals ()
       if (!decided[h])
         queue.push ({std::abs (r) * static_cast<double> (std::min (group_size[g], group_size[h])), h, g, r});
   }
+  turnCavities (turn);
   for (int v = DelaunayTetrahedralisation::kBoundingVertices; v < n; ++v)
     if (vertex_group[v] >= 0 && turn[vertex_group[v]])
       normal[v] = -normal[v];
   for (std::size_t i = 0; i < points.size (); ++i)
     if (turn[point_group[i]])
       point_normal[i] = -point_normal[i];
+}
+
+std::vector<std::vector<std::size_t>> RestrictedDelaunay::groupMembers () const
+{
+  std::vector<std::vector<std::size_t>> members (group_size.size ());
+  for (std::size_t i = 0; i < points.size (); ++i)
+    members[point_group[i]].push_back (i);
+  return members;
+}
+
+// At most \a most of \a all, evenly spread over it.
+std::vector<std::size_t> spreadOver (const std::vector<std::size_t> &all, std::size_t most)
+{
+  std::vector<std::size_t> out;
+  const std::size_t stride = std::max<std::size_t> (1, all.size () / std::max<std::size_t> (most, 1));
+  for (std::size_t j = 0; j < all.size () && out.size () < most; j += stride)
+    out.push_back (all[j]);
+  return out;
+}
+
+double RestrictedDelaunay::winding (const std::vector<std::size_t> &surface, const Eigen::Vector3f &q) const
+{
+  double sum = 0.0;
+  for (const std::size_t i : surface)
+  {
+    const Eigen::Vector3d d = (points[i] - q).cast<double> ();
+    const double r2 = d.squaredNorm ();
+    if (r2 > 0.0)
+      sum += point_normal[i].cast<double> ().dot (d) / (r2 * std::sqrt (r2));
+  }
+  return sum;
+}
+
+// The generalised winding number of a group's points, their normals as orientPoints left them (outward by the
+// group's volume), each point standing for an equal area: on a closed surface 1 inside and 0 outside, beside an
+// open patch about +-1/2 either side.
+std::vector<double> RestrictedDelaunay::closedLevels () const
+{
+  const std::vector<std::vector<std::size_t>> members = groupMembers ();
+  std::vector<double> level (group_size.size (), 0.0);
+  for (std::size_t g = 0; g < members.size (); ++g)
+  {
+    if (members[g].size () < kWindingProbes)
+      continue;
+    const std::vector<std::size_t> surface = spreadOver (members[g], kWindingPoints);
+    // The probes' offset in spacings of the points summed: nearer, the sum is one neighbour's term.
+    const float offset = kWindingOffset * sample_spacing *
+                         std::sqrt (static_cast<float> (members[g].size ()) / static_cast<float> (surface.size ()));
+    double in = 0.0, out = 0.0;
+    for (const std::size_t i : spreadOver (members[g], kWindingProbes))
+    {
+      in += winding (surface, points[i] - offset * point_normal[i]);
+      out += winding (surface, points[i] + offset * point_normal[i]);
+    }
+    if (in > 0.0 && std::abs (out) < kClosedOutside * in)
+      level[g] = in / static_cast<double> (kWindingProbes);
+  }
+  return level;
+}
+
+// A closed group faces out by its volume (orientPoints), which is right only where no other closed group
+// encloses it: inside an odd number of them it bounds a cavity (the inner wall of a hollow ball) and faces in.
+// Measured: two concentric spheres lost the inner one (one component, Euler 2), as both bounded solids. Open
+// groups (level 0) are never turned here.
+void RestrictedDelaunay::turnCavities (std::vector<char> &turn)
+{
+  const std::size_t groups = group_size.size ();
+  cavity_group.assign (groups, 0);
+  const std::vector<double> level = closedLevels ();
+  const std::vector<std::vector<std::size_t>> members = groupMembers ();
+  std::vector<std::vector<std::size_t>> surface (groups), probes (groups);
+  std::vector<Eigen::AlignedBox3f> box (groups);
+  for (std::size_t g = 0; g < groups; ++g)
+  {
+    surface[g] = spreadOver (members[g], kWindingPoints);
+    probes[g] = spreadOver (members[g], kWindingProbes);
+    for (const std::size_t i : members[g])
+      box[g].extend (points[i]);
+  }
+  for (std::size_t g = 0; g < groups; ++g)
+  {
+    if (level[g] <= 0.0)
+      continue;
+    int enclosing = 0;
+    for (std::size_t h = 0; h < groups; ++h)
+    {
+      if (h == g || level[h] <= 0.0 || !box[h].contains (box[g]))
+        continue;
+      std::size_t within = 0;
+      for (const std::size_t i : probes[g])
+        within += winding (surface[h], points[i]) > 0.5 * level[h];
+      enclosing += 2 * within > probes[g].size ();
+    }
+    if (enclosing > 0)
+    {
+      turn[g] = enclosing % 2;
+      cavity_group[g] = turn[g];
+    }
+  }
 }
 
 // Inside or outside: where the circumcentre lies against the tangent planes of the tetrahedron's vertices (its
@@ -942,9 +1058,37 @@ void RestrictedDelaunay::carve ()
         stack.push_back (u);
       }
   }
-  for (int t = 0; t < m; ++t)
-    if (dt.alive (t) && !inside[t] && !reached[t])
-      inside[t] = 1;
+  // Outside regions that the outside does not reach are wrong votes within the solid, unless the wall of a
+  // cavity (turnCavities) is what their tetrahedra lie nearest to.
+  std::vector<int> near;
+  const bool any_cavity = std::find (cavity_group.begin (), cavity_group.end (), 1) != cavity_group.end ();
+  for (int seed = 0; seed < m; ++seed)
+  {
+    if (!dt.alive (seed) || inside[seed] || reached[seed])
+      continue;
+    std::vector<int> members{seed};
+    reached[seed] = 1;
+    for (std::size_t i = 0; i < members.size (); ++i)
+      for (const int u : dt.neighbours (members[i]))
+        if (u >= 0 && !reached[u] && !inside[u])
+        {
+          reached[u] = 1;
+          members.push_back (u);
+        }
+    std::size_t walls = 0, probes = 0;
+    const std::size_t stride = std::max<std::size_t> (1, members.size () / kWindingProbes);
+    for (std::size_t i = 0; any_cavity && i < members.size (); i += stride, ++probes)
+    {
+      Eigen::Vector3d centroid = Eigen::Vector3d::Zero ();
+      for (const int v : dt.tet (members[i]))
+        centroid += dt.position (v);
+      sample_index->nearest ((centroid / 4.0).cast<float> (), 1, near);
+      walls += !near.empty () && cavity_group[point_group[near[0]]];
+    }
+    if (2 * walls <= probes)
+      for (const int t : members)
+        inside[t] = 1;
+  }
 }
 
 // The tetrahedra around v, their groups (joined through faces at v when their labels agree) and the surface

@@ -185,6 +185,76 @@ TEST (SphereCoverMesher, TwoSpheresAndAFlatPatch)
   EXPECT_EQ (rp.euler, 1);  // an open disc: one border, no hole
 }
 
+TEST (SphereCoverMesher, NestedSurfacesKeepTheCavity)
+{
+  // A hollow ball: its inner wall bounds a cavity, which must stay empty and face in (before: one component,
+  // Euler 2, the inner sphere gone). Then a ball inside that cavity, a third surface, facing out again; and a box
+  // with a box-shaped cavity.
+  struct Nesting
+  {
+    Shape shape;
+    std::vector<double> scales;
+    std::vector<std::size_t> counts;
+  };
+  const Nesting cases[] = {{Shape::Sphere, {1.0, 0.6}, {60000, 24000}},
+                           {Shape::Sphere, {1.0, 0.6, 0.3}, {60000, 24000, 8000}},
+                           {Shape::Box, {1.0, 0.5}, {70000, 20000}}};
+  for (const Nesting &c : cases)
+  {
+    test::SampleOptions o;
+    o.shape = c.shape;
+    o.noise = 0.002;
+    auto cloud = std::make_shared<Cloud> ();
+    for (std::size_t s = 0; s < c.scales.size (); ++s)
+    {
+      o.scale = c.scales[s];
+      o.num_points = c.counts[s];
+      o.seed = s + 1;
+      *cloud += *test::sampleShape (o).cloud;
+    }
+    const Mesh m = mesh (shrunk (cloud));
+    const std::size_t surfaces = c.scales.size ();
+    const std::string what = std::to_string (surfaces) + " nested surfaces, " + test::shapeName (c.shape);
+    EXPECT_EQ (m.report.components, surfaces) << what;
+    EXPECT_EQ (m.report.euler, 2 * static_cast<long> (surfaces)) << what;
+    EXPECT_EQ (m.report.boundary_edges, 0u) << what;
+    EXPECT_EQ (m.report.non_manifold_edges, 0u) << what;
+    EXPECT_EQ (m.report.intersecting_pairs, 0u) << what;
+    // Each face lies on one of the surfaces, and each surface faces out of the solid: its faces enclose its
+    // volume with a positive sign on the outermost surface and the innermost ball, negative on the cavity's wall.
+    // (Facing is judged per surface, not per face: the crease pass leaves a few tiny folded slivers at a box's
+    // edges, 2 of area 5e-6 and 2e-5 here.)
+    std::size_t misplaced = 0;
+    std::vector<double> volume (surfaces, 0.0);
+    for (const auto &t : m.triangles)
+    {
+      const Eigen::Vector3f a = m.vertices[t[0]], b = m.vertices[t[1]], d = m.vertices[t[2]];
+      const Eigen::Vector3d centre = ((a + b + d) / 3.0f).cast<double> ();
+      std::size_t nearest = 0;
+      double distance = std::numeric_limits<double>::infinity ();
+      for (std::size_t s = 0; s < surfaces; ++s)
+      {
+        const double to_s = test::distanceToSurface (c.shape, centre, c.scales[s]);
+        if (to_s < distance)
+        {
+          distance = to_s;
+          nearest = s;
+        }
+      }
+      misplaced += distance > 0.02;
+      volume[nearest] += centre.dot ((b - a).cross (d - a).cast<double> ()) / 6.0;
+    }
+    EXPECT_EQ (misplaced, 0u) << what;
+    for (std::size_t s = 0; s < surfaces; ++s)
+    {
+      const double r = c.scales[s];
+      const double truth = (c.shape == Shape::Sphere ? 4.0 / 3.0 * M_PI : 8.0 * 0.5 * 0.4 * 0.3) * r * r * r;
+      // (At most as if the whole surface were offset by 0.01, half the distance a face may lie off it.)
+      EXPECT_NEAR (volume[s], s == 1 ? -truth : truth, 0.01 * test::area (c.shape, r)) << what << ", surface " << s;
+    }
+  }
+}
+
 TEST (SphereCoverMesher, DegenerateInputs)
 {
   auto empty = std::make_shared<pcl::PointCloud<PointWeighted>> ();
