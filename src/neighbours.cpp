@@ -127,6 +127,28 @@ namespace {
 
 using KdTree = flann::KDTreeSingleIndex<flann::L2_Simple<float>>;
 
+// FLANN's knnSearch into int indices copies every column of an uninitialised size_t buffer, found or not, and
+// leaves the distances of the neighbours it did not find as they were: where fewer than knn are found (distances
+// that overflow to infinity are never added) the indices past them are garbage, which read a point out of range
+// (measured: a segmentation fault on a cloud at 1e30). So the distances are set to infinity first, and an index
+// counts only with a finite distance, in range; the others become -1.
+void knnSearchChecked (const KdTree &index, const flann::Matrix<float> &queries, flann::Matrix<int> &indices,
+                       flann::Matrix<float> &dists, std::size_t knn, const flann::SearchParams &params)
+{
+  const float inf = std::numeric_limits<float>::infinity ();
+  for (std::size_t q = 0; q < queries.rows; ++q)
+    std::fill (dists[q], dists[q] + knn, inf);
+  index.knnSearch (queries, indices, dists, knn, params);
+  const auto rows = static_cast<long long> (index.size ());
+  for (std::size_t q = 0; q < queries.rows; ++q)
+    for (std::size_t j = 0; j < knn; ++j)
+      if (!(dists[q][j] < inf) || indices[q][j] < 0 || indices[q][j] >= rows)
+      {
+        indices[q][j] = -1;
+        dists[q][j] = inf;
+      }
+}
+
 // One FLANN batch: the kq nearest of queries begin .. begin + count, then row (u, neighbours, squared distances,
 // found) with the point itself (and FLANN's -1 fillers) left out, at most k, nearest first.
 template <typename Row>
@@ -136,7 +158,7 @@ void searchChunk (KdTree &index, const flann::Matrix<float> &data, std::size_t b
   flann::Matrix<float> queries (data[begin], count, 3);
   flann::Matrix<int> idx_m (idx.data (), count, kq);
   flann::Matrix<float> dist_m (dist.data (), count, kq);
-  index.knnSearch (queries, idx_m, dist_m, kq, params);
+  knnSearchChecked (index, queries, idx_m, dist_m, kq, params);
   for (std::size_t q = 0; q < count; ++q)
   {
     const std::size_t u = begin + q;
@@ -466,7 +488,7 @@ NeighbourGraph nearestAmongGraph (const float *xyz, std::size_t m, const std::ve
         flann::Matrix<float> queries (const_cast<float *> (xyz + 3 * begin), count, 3);
         flann::Matrix<int> idx_m (idx.data (), count, kq);
         flann::Matrix<float> dist_m (dist.data (), count, kq);
-        index.knnSearch (queries, idx_m, dist_m, kq, params);
+        knnSearchChecked (index, queries, idx_m, dist_m, kq, params);
         for (std::size_t q = 0; q < count; ++q)
         {
           int found = 0;
@@ -588,7 +610,7 @@ void nearestOfEachIn (const flann::KDTreeSingleIndex<flann::L2_Simple<float>> &i
     flann::Matrix<float> q (const_cast<float *> (queries.data ()), n, 3);
     flann::Matrix<int> found (indices.data (), n, static_cast<std::size_t> (k));
     flann::Matrix<float> d2 (sq_distances.data (), n, static_cast<std::size_t> (k));
-    index.knnSearch (q, found, d2, static_cast<std::size_t> (k), params);
+    knnSearchChecked (index, q, found, d2, static_cast<std::size_t> (k), params);
     return;
   }
   std::vector<int> found (n * static_cast<std::size_t> (kq));
@@ -596,7 +618,7 @@ void nearestOfEachIn (const flann::KDTreeSingleIndex<flann::L2_Simple<float>> &i
   flann::Matrix<float> q (const_cast<float *> (queries.data ()), n, 3);
   flann::Matrix<int> fm (found.data (), n, static_cast<std::size_t> (kq));
   flann::Matrix<float> dm (d2.data (), n, static_cast<std::size_t> (kq));
-  index.knnSearch (q, fm, dm, static_cast<std::size_t> (kq), params);
+  knnSearchChecked (index, q, fm, dm, static_cast<std::size_t> (kq), params);
   for (std::size_t i = 0; i < n; ++i)
     for (int j = 0; j < kq; ++j)
     {
