@@ -216,8 +216,11 @@ private:
   /** The generalised winding number (unnormalised: each point an equal area) of the oriented points \a surface
     * at \a q. */
   double winding (const std::vector<std::size_t> &surface, const Eigen::Vector3f &q) const;
-  /** Per group, the winding just inside it if it is closed, else 0. */
-  std::vector<double> closedLevels () const;
+  /** Per group, the winding just inside it if it is closed, else 0: summed over \a surface (a subsample of each
+    * group's \a members), at \a probes (another). */
+  std::vector<double> closedLevels (const std::vector<std::vector<std::size_t>> &members,
+                                    const std::vector<std::vector<std::size_t>> &surface,
+                                    const std::vector<std::vector<std::size_t>> &probes) const;
   /** Hoppe's signed distance at x: the mean over the nearest shrunk points of their oriented planes' (scratch
     * \a near). */
   double signedDistance (const Eigen::Vector3d &x, std::vector<int> &near) const;
@@ -758,23 +761,23 @@ double RestrictedDelaunay::winding (const std::vector<std::size_t> &surface, con
 // The generalised winding number of a group's points, their normals as orientPoints left them (outward by the
 // group's volume), each point standing for an equal area: on a closed surface 1 inside and 0 outside, beside an
 // open patch about +-1/2 either side.
-std::vector<double> RestrictedDelaunay::closedLevels () const
+std::vector<double> RestrictedDelaunay::closedLevels (const std::vector<std::vector<std::size_t>> &members,
+                                                     const std::vector<std::vector<std::size_t>> &surface,
+                                                     const std::vector<std::vector<std::size_t>> &probes) const
 {
-  const std::vector<std::vector<std::size_t>> members = groupMembers ();
   std::vector<double> level (group_size.size (), 0.0);
   for (std::size_t g = 0; g < members.size (); ++g)
   {
     if (members[g].size () < kWindingProbes)
       continue;
-    const std::vector<std::size_t> surface = spreadOver (members[g], kWindingPoints);
     // The probes' offset in spacings of the points summed: nearer, the sum is one neighbour's term.
     const float offset = kWindingOffset * sample_spacing *
-                         std::sqrt (static_cast<float> (members[g].size ()) / static_cast<float> (surface.size ()));
+                         std::sqrt (static_cast<float> (members[g].size ()) / static_cast<float> (surface[g].size ()));
     double in = 0.0, out = 0.0;
-    for (const std::size_t i : spreadOver (members[g], kWindingProbes))
+    for (const std::size_t i : probes[g])
     {
-      in += winding (surface, points[i] - offset * point_normal[i]);
-      out += winding (surface, points[i] + offset * point_normal[i]);
+      in += winding (surface[g], points[i] - offset * point_normal[i]);
+      out += winding (surface[g], points[i] + offset * point_normal[i]);
     }
     if (in > 0.0 && std::abs (out) < kClosedOutside * in)
       level[g] = in / static_cast<double> (kWindingProbes);
@@ -790,7 +793,6 @@ void RestrictedDelaunay::turnCavities (std::vector<char> &turn)
 {
   const std::size_t groups = group_size.size ();
   cavity_group.assign (groups, 0);
-  const std::vector<double> level = closedLevels ();
   const std::vector<std::vector<std::size_t>> members = groupMembers ();
   std::vector<std::vector<std::size_t>> surface (groups), probes (groups);
   std::vector<Eigen::AlignedBox3f> box (groups);
@@ -801,6 +803,7 @@ void RestrictedDelaunay::turnCavities (std::vector<char> &turn)
     for (const std::size_t i : members[g])
       box[g].extend (points[i]);
   }
+  const std::vector<double> level = closedLevels (members, surface, probes);
   for (std::size_t g = 0; g < groups; ++g)
   {
     if (level[g] <= 0.0)
