@@ -280,7 +280,10 @@ std::vector<std::uint8_t> KernelDensity::keep (const std::vector<float> &distinc
     if (role[u] & kNeedsPlane)
       plane_of[u] = planes++;
   if (planes == 0)
-    return kept;  // no candidate
+  {
+    dropVolumeClumps (kept);  // no candidate
+    return kept;
+  }
   std::vector<LocalPlane> plane (planes);
   std::vector<std::uint8_t> coherent (planes, 0);  // the point lies on its own neighbours' flat plane
   forEachSelectedRow (support_, threads_, [&] (std::size_t u) { return (role[u] & kNeedsPlane) != 0; },
@@ -314,7 +317,104 @@ std::vector<std::uint8_t> KernelDensity::keep (const std::vector<float> &distinc
   if (sparse_kept)
     for (std::size_t u = 0; u < m; ++u)
       *sparse_kept += (role[u] & kCandidate) && kept[u];
+  dropVolumeClumps (kept);
   return kept;
+}
+
+namespace {
+
+std::uint32_t findRoot (std::vector<std::uint32_t> &parent, std::uint32_t u)
+{
+  while (parent[u] != u)
+  {
+    parent[u] = parent[parent[u]];
+    u = parent[u];
+  }
+  return u;
+}
+
+}  // namespace
+
+void KernelDensity::dropVolumeClumps (std::vector<std::uint8_t> &kept) const
+{
+  // The kept points' components in the (undirected) graph of their neighbour lists: a sparse region joins the
+  // dense one its rows reach, so only what lies apart from all the rest is a component of its own.
+  const std::size_t m = kept.size ();
+  std::vector<std::uint32_t> parent (m);
+  std::iota (parent.begin (), parent.end (), 0u);
+  forEachSelectedRow (support_, 1, [&] (std::size_t u) { return kept[u] != 0; },
+                      [&] (std::size_t u, const std::uint32_t *nb, int count) {
+    for (int j = 0; j < count; ++j)
+      if (kept[nb[j]])
+      {
+        const std::uint32_t a = findRoot (parent, static_cast<std::uint32_t> (u)), b = findRoot (parent, nb[j]);
+        if (a != b)
+          parent[std::max (a, b)] = std::min (a, b);  // the smaller root: the same components in any order
+      }
+  });
+  std::vector<std::uint32_t> size (m, 0);
+  std::size_t total = 0;
+  for (std::size_t u = 0; u < m; ++u)
+    if (kept[u])
+    {
+      ++size[findRoot (parent, static_cast<std::uint32_t> (u))];
+      ++total;
+    }
+  const std::uint32_t largest = *std::max_element (size.begin (), size.end ());
+  const double most = kClumpShare * static_cast<double> (total);
+  // Candidates: components apart from a larger one, small, of enough points for a shape.
+  std::vector<std::vector<std::uint32_t>> members;
+  std::vector<std::uint32_t> member_of (m, std::numeric_limits<std::uint32_t>::max ());
+  for (std::size_t u = 0; u < m; ++u)
+  {
+    if (!kept[u])
+      continue;
+    const std::uint32_t r = findRoot (parent, static_cast<std::uint32_t> (u));
+    if (size[r] < kMinClumpPoints || size[r] >= largest || static_cast<double> (size[r]) > most)
+      continue;
+    if (member_of[r] == std::numeric_limits<std::uint32_t>::max ())
+    {
+      member_of[r] = static_cast<std::uint32_t> (members.size ());
+      members.emplace_back ();
+    }
+    members[member_of[r]].push_back (static_cast<std::uint32_t> (u));
+  }
+  if (members.empty ())
+    return;
+  // A clump fills a volume: as wide in every direction as in its widest (a surface's piece is a sheet, a thin
+  // part a strand), and full at its centre. A small closed surface (a ball scanned all round) is as wide every
+  // way, but hollow: its points lie about its radius from its centroid, so next to none within half its RMS radius
+  // (a Gaussian cluster has 14 % there, points uniform in a ball 6 %, a sphere's points with noise of a quarter of
+  // its radius 2 %).
+  for (const auto &clump : members)
+  {
+    auto point = [&] (std::uint32_t u) {
+      return Eigen::Map<const Eigen::Vector3f> (xyz_ + 3 * static_cast<std::size_t> (u)).cast<double> ();
+    };
+    Eigen::Vector3d centroid = Eigen::Vector3d::Zero ();
+    for (const std::uint32_t u : clump)
+      centroid += point (u);
+    centroid /= static_cast<double> (clump.size ());
+    Eigen::Matrix3d covariance = Eigen::Matrix3d::Zero ();
+    for (const std::uint32_t u : clump)
+    {
+      const Eigen::Vector3d d = point (u) - centroid;
+      covariance.noalias () += d * d.transpose ();
+    }
+    covariance /= static_cast<double> (clump.size ());
+    Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig;
+    eig.computeDirect (covariance);
+    const Eigen::Vector3d lambda = eig.eigenvalues ().cwiseMax (0.0);
+    if (!(lambda[0] >= kClumpRoundness * lambda[2]))
+      continue;
+    const double core = 0.25 * covariance.trace ();  // (half the RMS radius) squared
+    std::size_t central = 0;
+    for (const std::uint32_t u : clump)
+      central += (point (u) - centroid).squaredNorm () < core;
+    if (static_cast<double> (central) >= kClumpCore * static_cast<double> (clump.size ()))
+      for (const std::uint32_t u : clump)
+        kept[u] = 0;
+  }
 }
 
 void KernelDensity::summarise ()

@@ -410,3 +410,64 @@ TEST (DensityOutlierFilter, OutliersBesideSparseRegionsGo)
   EXPECT_GE (r.recall, 0.98);
   EXPECT_LE (r.surface_removed, 0.04);
 }
+
+// Clusters of outliers as dense as the surface (xi keeps them: dust, a passer-by's smear) fill a volume and lie
+// apart from the rest: they go, while a small closed object apart from the rest, as round but a hollow surface,
+// stays. Sphere (0.5 % noise, 5 % outliers), 30 Gaussian clusters of 150 points 0.2-0.5 radii off it, and a sphere
+// of radius 0.08 sampled as densely and as noisy as the big one, 0.4 off it. Before the clump rule every cluster
+// was kept (and such clusters left the mesh with 32 boundary edges).
+TEST (DensityOutlierFilter, DenseClustersOfOutliersGoSmallObjectsStay)
+{
+  const auto o = options (Shape::Sphere, 0.005, 0.05);
+  const auto s = test::sampleShape (o);
+  pcl::PointCloud<pcl::PointXYZ>::Ptr cloud (new pcl::PointCloud<pcl::PointXYZ> (*s.cloud));
+  const std::size_t surface_end = cloud->size ();
+  auto addAt = [&] (const test::SampledCloud &part, const Eigen::Vector3f &at) {
+    for (const auto &p : *part.cloud)
+      cloud->push_back (pcl::PointXYZ (p.x + at.x (), p.y + at.y (), p.z + at.z ()));
+  };
+  constexpr int kClusters = 30;
+  for (int c = 0; c < kClusters; ++c)
+  {
+    // A ball of radius 0.02 with noise well over its radius: a Gaussian cluster (deviation about 0.02).
+    test::SampleOptions blob = options (Shape::Sphere, 0.3, 0.0);
+    blob.num_points = 150;
+    blob.scale = 0.02;
+    blob.seed = 100 + c;
+    // Spread over the sphere (a Fibonacci spiral), 1.2-1.5 from its centre. Nearer, where a cluster's points
+    // reach into the surface's noise band, it is no group of its own and stays (measured: at 1.15 with a deviation
+    // of 0.03, 85 % of each).
+    const double z = 1.0 - (2.0 * c + 1.0) / kClusters, phi = 2.39996323 * c;
+    const double r = std::sqrt (1.0 - z * z), distance = 1.2 + 0.3 * (c % 7) / 6.0;
+    addAt (test::sampleShape (blob), distance * Eigen::Vector3d (r * std::cos (phi), r * std::sin (phi), z).cast<float> ());
+  }
+  const std::size_t clusters_end = cloud->size ();
+  // The big sphere's noise (0.0625 of the small one's diagonal), over half its spacing: its points'
+  // neighbourhoods are no flatter than a cluster's, but it is hollow.
+  test::SampleOptions object = options (Shape::Sphere, 0.0625, 0.0);
+  object.num_points = 640;  // the big sphere's spacing: 95,000 points on an area 156 times larger
+  object.scale = 0.08;
+  addAt (test::sampleShape (object), Eigen::Vector3f (0.0f, 0.0f, -1.48f));
+
+  DensityOutlierFilter<pcl::PointXYZ> f;
+  const pcl::Indices kept = runFilter (cloud, f);
+  std::vector<char> is_kept (cloud->size (), 0);
+  for (const auto i : kept)
+    is_kept[i] = 1;
+  std::size_t surface = 0, surface_kept = 0, cluster_kept = 0, object_kept = 0;
+  for (std::size_t i = 0; i < cloud->size (); ++i)
+  {
+    if (i < surface_end)
+    {
+      surface += !s.is_outlier[i];
+      surface_kept += !s.is_outlier[i] && is_kept[i];
+    }
+    else if (i < clusters_end)
+      cluster_kept += is_kept[i];
+    else
+      object_kept += is_kept[i];
+  }
+  EXPECT_LE (cluster_kept, (clusters_end - surface_end) / 100) << "of " << clusters_end - surface_end;
+  EXPECT_GE (object_kept, (cloud->size () - clusters_end) * 95 / 100) << "of " << cloud->size () - clusters_end;
+  EXPECT_GE (surface_kept, surface * 99 / 100) << "of " << surface;
+}

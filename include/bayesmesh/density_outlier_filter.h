@@ -21,7 +21,10 @@ namespace bayesmesh {
   * range scans are 5-20x sparser at grazing angles and far from the scanner than facing it: on a sphere sampled
   * 20x more densely at one pole than at the other, xi alone removed half the points of the sparsest fifth. A
   * sparse point is therefore removed only when it is also off any surface its neighbours describe; outliers,
-  * scattered in a volume, are neither flat nor on the plane of the surface they sit beside.
+  * scattered in a volume, are neither flat nor on the plane of the surface they sit beside. The other way round,
+  * a cluster of outliers as dense as the surface passes xi; a small group of kept points lying apart from the
+  * rest that fills a volume (no sheet, as wide every way, its neighbourhoods not flat) is removed as well
+  * (KernelDensity::kClumpShare).
   *
   * How "the mean density when the data is evenly distributed" is read: the plain mean of Ds over the
   * evaluated (finite, selected) points. The paper sets xi after shrinking, when the surface is thin; the mean

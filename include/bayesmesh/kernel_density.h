@@ -109,8 +109,9 @@ public:
     * neighbours beyond 3 robust deviations), no thicker than the kernel width \a sigma the densities were taken
     * at (the sampling's own scale; a sheet of outliers along the outlier cloud's bounding box is thicker), and
     * the point lies on it within 3 of its deviations; or, at creases and borders, it lies on the planes of at
-    * least a third of its coherent neighbours (and of 3 at least). Sets \a sparse_kept (if given) to the number
-    * of sparse distinct points kept. */
+    * least a third of its coherent neighbours (and of 3 at least). Last, clumps go however dense they are
+    * (kClumpShare): small groups apart from the rest that fill a volume. Sets \a sparse_kept (if given) to the
+    * number of sparse distinct points kept. */
   std::vector<std::uint8_t> keep (const std::vector<float> &distinct_densities, double sigma, double mean,
                                   double threshold_ratio, std::size_t *sparse_kept = nullptr) const;
 
@@ -130,7 +131,25 @@ public:
     * against 0.984.) */
   static constexpr double kFlatRatio = 0.15;
 
+  /** Clumps: a group of kept points apart from the rest (a component of the graph of their neighbour lists other
+    * than the largest), of kMinClumpPoints to kClumpShare of the kept points, that fills a volume (its smallest
+    * covariance eigenvalue at least kClumpRoundness of its largest, and at least kClumpCore of its points within
+    * half its RMS radius of its centroid, where a closed surface is hollow) is a cluster of outliers, however
+    * dense: it is removed. Measured: 30 clusters of 150 points (Gaussian, deviation 0.02) 0.15-0.5 off a sphere
+    * of radius 1 were all kept by xi, each as dense as the surface; the shrink flattened them into disks and the
+    * mesh joined them to the sphere (32 boundary edges). Their roundness was 0.54-0.75; a piece of surface is a
+    * sheet (a 150-point disk at 0.5 % noise: about 0.2). Small spheres of radius 0.08 at 0.2-0.5 % noise, as
+    * round, have 0-0.8 % of their points in the core (a first rule, fewer than half the points' neighbourhoods
+    * flat, removed them: such noise is over half their spacing). */
+  static constexpr double kClumpShare = 0.01;
+  static constexpr std::size_t kMinClumpPoints = 8;
+  static constexpr double kClumpRoundness = 0.3;
+  static constexpr double kClumpCore = 0.03;
+
 private:
+  // Removes the clumps (kClumpShare) from \a kept.
+  void dropVolumeClumps (std::vector<std::uint8_t> &kept) const;
+
   void summarise ();
   template <DistanceSum Sum>
   void summariseWith ();
