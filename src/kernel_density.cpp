@@ -385,7 +385,7 @@ void KernelDensity::dropVolumeClumps (std::vector<std::uint8_t> &kept) const
   // part a strand), and full at its centre. A small closed surface (a ball scanned all round) is as wide every
   // way, but hollow: its points lie about its radius from its centroid, so next to none within half its RMS radius
   // (a Gaussian cluster has 14 % there, points uniform in a ball 6 %, a sphere's points with noise of a quarter of
-  // its radius 2 %).
+  // its radius 1.5 %, of 0.3 of it 3 %: beyond that a small noisy ball is a clump too).
   for (const auto &clump : members)
   {
     auto point = [&] (std::uint32_t u) {
