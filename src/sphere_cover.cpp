@@ -18,6 +18,13 @@ namespace {
 // fandisk and octahedron, 1 % noise, 20 % outliers, tolerances 0.0005 and 0.001, seeds 1-2: 5 of 8 meshes valid
 // with no bound, 8 of 8 at 5 or 6 points, 6 of 8 at 8, whose covers also thin out).
 constexpr std::size_t kMinSpherePoints = 6;
+// The quadric constrains the directions whose eigenvalues exceed this share of the largest.
+constexpr double kConstrained = 0.05;
+// A smooth patch's vertex goes midway between its planes' point and its points' mean height (fitAmong) in spheres
+// of at least this many points; in fewer the two are noise more than curvature (measured with every sphere: one
+// dragon range scan at tolerance 0.0002 had 1.80 % of its shrunk points over 0.5 % of the diagonal from the mesh,
+// 0.92 % at 32; fandisk at 0.5 % noise and 0.0005 gained a handle on seeds 3 and 5, none at 32).
+constexpr std::size_t kMidwayPoints = 32;
 
 }  // namespace
 
@@ -68,7 +75,7 @@ SphereCover::Fit SphereCover::fitAmong (const Eigen::Vector3f &c, float r, const
   auto solve = [&] (int lowest) {
     Eigen::Vector3d y = Eigen::Vector3d::Zero ();
     for (int j = 2; j >= lowest; --j)
-      if (l[j] > 0.05 * l[2] && l[j] > 0.0)
+      if (l[j] > kConstrained * l[2] && l[j] > 0.0)
         y += eig.eigenvectors ().col (j) * (eig.eigenvectors ().col (j).dot (b) / l[j]);
     return y;
   };
@@ -89,12 +96,36 @@ SphereCover::Fit SphereCover::fitAmong (const Eigen::Vector3f &c, float r, const
   };
   Eigen::Vector3d y = solve (0);
   fit.inside = nearPoints (y);
-  for (int lowest = 1; lowest <= 2 && !nearPoints (y); ++lowest)
-    y = solve (lowest);
+  int lowest = 0;
+  while (lowest < 2 && !nearPoints (y))
+    y = solve (++lowest);
   if (y.norm () > r)
     y *= r / y.norm ();
   // E(y) = y^T A y - 2 b^T y + sum w^2 r^2, divided by sum w^2.
   const double e = std::max (0.0, (y.dot (a * y) - 2.0 * b.dot (y) + constant) / total);
+  // On a curved patch the tangent planes meet on its convex side, about a quarter of the cap's sagitta (r^2 / 4R
+  // for a sphere of radius R) off the surface, and the points' mean height lies as far on the other side. Where
+  // the quadric constrains one direction only (a smooth or flat patch; at creases and corners the planes' meeting
+  // point is the feature) and the sphere holds kMidwayPoints, the vertex is midway between the two: on the
+  // surface. Measured with the planes' minimiser alone: the uneven sphere's mesh (1 % noise, tolerance 0.001) lay
+  // outward by a median of 0.08 % of the diagonal, its shrunk points by 0.02 %; the sphere at 0.5 % noise and
+  // tolerance 0.005 had an F-score at 0.2 % of 0.047 (midway: 0.393). The error above stays the planes'
+  // minimiser's, so the cover's spheres are the same (with the midway point's error they were smaller, and fandisk
+  // gained handles).
+  if (lowest == 0 && !(l[1] > kConstrained * l[2]) && inside.size () >= kMidwayPoints)
+  {
+    const Eigen::Vector3d n = eig.eigenvectors ().col (2);
+    double height = 0.0;
+    for (const int i : inside)
+    {
+      const double w2 = static_cast<double> (weights_[i]) * weights_[i];
+      if (w2 > 0.0 && normals_[i].allFinite ())
+        height += w2 * n.dot ((points_[i] - c).cast<double> ());
+    }
+    y += n * (0.5 * (height / total - n.dot (y)));
+    if (y.norm () > r)
+      y *= r / y.norm ();
+  }
   fit.vertex = c + y.cast<float> ();
   fit.normal = eig.eigenvectors ().col (2).cast<float> ();
   fit.error = static_cast<float> (std::sqrt (e));

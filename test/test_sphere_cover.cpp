@@ -117,6 +117,30 @@ TEST (SphereCover, LargeWhereFlatSmallWhereCurved)
   EXPECT_GT (flat, 3.0 * curved);
 }
 
+// The tangent planes of a curved patch meet off it, on its convex side, by about a quarter of the sagitta
+// (r^2 / 4R on a sphere of radius R): a smooth patch's vertex is placed midway between that point and the points'
+// mean height, on the surface. Noise-free samples with their true normals; measured, the vertices' median distance
+// to the surface over r^2 / 4R (the tube's R on the torus): the planes' point alone 1.00 on the sphere at both
+// tolerances and 0.53 on the torus, midway 0.005-0.01 and 0.002. (At 0.005 the torus's spheres reach 0.6 of the
+// tube's radius, where the quadric constrains two directions and the vertex stays the planes' point.)
+TEST (SphereCover, CurvedVerticesLieOnTheSurface)
+{
+  const std::pair<Shape, double> cases[] = {{Shape::Sphere, 0.002}, {Shape::Sphere, 0.005}, {Shape::Torus, 0.002}};
+  for (const auto &[shape, tolerance] : cases)
+  {
+    const Input in = input (shape, 40000);
+    const double curvature = shape == Shape::Sphere ? 1.0 : 1.0 / 0.2;
+    std::vector<double> off, bias;
+    for (const auto &s : cover (in, tolerance))
+    {
+      off.push_back (test::distanceToSurface (shape, s.vertex.cast<double> ()));
+      bias.push_back (static_cast<double> (s.radius) * s.radius * curvature / 4.0);
+    }
+    ASSERT_FALSE (off.empty ());
+    EXPECT_LT (median (off), 0.1 * median (bias)) << test::shapeName (shape) << " at " << tolerance;
+  }
+}
+
 TEST (SphereCover, DeterministicAndDegenerate)
 {
   const Input in = input (Shape::Cylinder, 10000);
