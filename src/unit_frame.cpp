@@ -1,5 +1,6 @@
 #include <bayesmesh/unit_frame.h>
 
+#include <cmath>
 #include <stdexcept>
 
 namespace bayesmesh {
@@ -28,7 +29,12 @@ UnitFrame Bounds::unitFrame () const
   f.scale = half;
   const double grid = std::ldexp (1.0, std::ilogb (half));
   for (int a = 0; a < 3; ++a)
-    f.centre[a] = std::round (middle[a] / grid) * grid;
+  {
+    // Far from the origin against a tiny spread (a constant 1e300 beside a spread of 1e-300) the quotient overflows;
+    // the centre is then the middle itself (found by fuzzing: an infinite centre).
+    const double steps = middle[a] / grid;
+    f.centre[a] = std::isfinite (steps) ? std::round (steps) * grid : middle[a];
+  }
   return f;
 }
 

@@ -831,6 +831,18 @@ TEST_F(PointIo, TruncatedFacesAreAnErrorToBothReaders)
 
 // Rows 11 and 3: coordinates are read in double and moved to the unit frame before the cast, and written back
 // in double where float would lose them (PLY double properties, 17 digits in OBJ and VTK).
+// A coordinate at 1e300 beside a spread of 1e-300 on another axis: the frame's centre stays finite (the fuzzer
+// found an infinite one, from rounding the centre to a grid of the spread's size).
+TEST_F(PointIo, HugeOffsetBesideATinySpreadGivesAFiniteFrame)
+{
+  UnitFrame frame;
+  const auto unit = loadPoints({write("tiny.xyz", "0 1e300 0\n1e-300 1e300 0\n0 1e300 1e-300\n")}, frame);
+  ASSERT_EQ(unit->size(), 3u);
+  EXPECT_TRUE(std::isfinite(frame.scale) && frame.scale > 0.0);
+  EXPECT_TRUE(frame.centre.allFinite());
+  for (const auto& p : *unit) EXPECT_LE(p.getVector3fMap().cwiseAbs().maxCoeff(), 2.0f);
+}
+
 TEST_F(PointIo, FarFromTheOriginCoordinatesKeepTheirDetail)
 {
   const Eigen::Vector3d offset(500000.0, 5000000.0, 100.0);
