@@ -54,6 +54,7 @@ SphereCover::Fit SphereCover::fitAmong (const Eigen::Vector3f &c, float r, const
 {
   Eigen::Matrix3d a = Eigen::Matrix3d::Zero ();
   Eigen::Vector3d b = Eigen::Vector3d::Zero ();
+  Eigen::Vector3d offset = Eigen::Vector3d::Zero ();  // sum w^2 d: the points' weighted mean, for the midway step
   double constant = 0.0, total = 0.0;
   for (const int i : inside)
   {
@@ -61,7 +62,9 @@ SphereCover::Fit SphereCover::fitAmong (const Eigen::Vector3f &c, float r, const
     if (!(w2 > 0.0) || !normals_[i].allFinite ())
       continue;
     const Eigen::Vector3d n = normals_[i].cast<double> ();
-    const double rr = n.dot ((points_[i] - c).cast<double> ());
+    const Eigen::Vector3d d = (points_[i] - c).cast<double> ();
+    const double rr = n.dot (d);
+    offset += w2 * d;
     a.noalias () += w2 * n * n.transpose ();
     b += w2 * rr * n;
     constant += w2 * rr * rr;
@@ -115,14 +118,7 @@ SphereCover::Fit SphereCover::fitAmong (const Eigen::Vector3f &c, float r, const
   if (lowest == 0 && !(l[1] > kConstrained * l[2]) && inside.size () >= kMidwayPoints)
   {
     const Eigen::Vector3d n = eig.eigenvectors ().col (2);
-    double height = 0.0;
-    for (const int i : inside)
-    {
-      const double w2 = static_cast<double> (weights_[i]) * weights_[i];
-      if (w2 > 0.0 && normals_[i].allFinite ())
-        height += w2 * n.dot ((points_[i] - c).cast<double> ());
-    }
-    y += n * (0.5 * (height / total - n.dot (y)));
+    y += n * (0.5 * (n.dot (offset) / total - n.dot (y)));
     if (y.norm () > r)
       y *= r / y.norm ();
   }
