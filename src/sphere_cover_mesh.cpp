@@ -211,6 +211,8 @@ private:
   void orientNormals ();
   void orientPoints ();
   void turnCavities (std::vector<char> &turn);
+  /** How many closed groups enclose \a q (turnCavities' winding levels): even is empty space, odd solid. */
+  int enclosingSurfaces (const Eigen::Vector3f &q) const;
   /** The points of each group (indices into points). */
   std::vector<std::vector<std::size_t>> groupMembers () const;
   /** The generalised winding number (unnormalised: each point an equal area) of the oriented points \a surface
@@ -280,6 +282,8 @@ private:
   std::vector<double> group_volume;      // per group, sum n . (p - centroid) / sum |p - centroid| (facing out)
   bool groups_decided = false;           // whether orientNormals has related the groups
   std::vector<char> cavity_group;        // per group: it is a cavity's wall, facing in (turnCavities)
+  std::vector<std::vector<std::size_t>> closed_surface;  // per closed group, its winding subsample (else empty)
+  std::vector<double> closed_level;      // per closed group, its winding just inside (else 0)
   std::vector<int> vertex_ids;           // DT vertex of each row of the nearest-vertex search
   std::vector<int> point_vertex;         // per point, its kNearestVertices nearest (rows of vertex_ids)
   std::vector<float> point_vertex_d2;
@@ -804,6 +808,11 @@ void RestrictedDelaunay::turnCavities (std::vector<char> &turn)
       box[g].extend (points[i]);
   }
   const std::vector<double> level = closedLevels (members, surface, probes);
+  closed_level = level;
+  closed_surface.assign (groups, {});
+  for (std::size_t g = 0; g < groups; ++g)
+    if (level[g] > 0.0)
+      closed_surface[g] = surface[g];
   for (std::size_t g = 0; g < groups; ++g)
   {
     if (level[g] <= 0.0)
@@ -824,6 +833,15 @@ void RestrictedDelaunay::turnCavities (std::vector<char> &turn)
       cavity_group[g] = turn[g];
     }
   }
+}
+
+int RestrictedDelaunay::enclosingSurfaces (const Eigen::Vector3f &q) const
+{
+  int count = 0;
+  for (std::size_t g = 0; g < closed_surface.size (); ++g)
+    if (!closed_surface[g].empty ())
+      count += std::abs (winding (closed_surface[g], q)) > 0.5 * closed_level[g];  // (a cavity's wall is turned)
+  return count;
 }
 
 // Inside or outside: where the circumcentre lies against the tangent planes of the tetrahedron's vertices (its
@@ -1061,9 +1079,11 @@ void RestrictedDelaunay::carve ()
         stack.push_back (u);
       }
   }
-  // Outside regions that the outside does not reach are wrong votes within the solid, unless the wall of a
-  // cavity (turnCavities) is what their tetrahedra lie nearest to.
-  std::vector<int> near;
+  // Outside regions that the outside does not reach are wrong votes within the solid, unless they lie within a
+  // cavity (turnCavities): enclosed by an even number of closed surfaces, two at least. (Before: unless a
+  // cavity's wall was what most of their tetrahedra lay nearest to; in a hollow ball holding a smaller ball the
+  // cavity's tetrahedra lie nearer the small ball about as often, and the vote filled the cavity on 4 of 5
+  // samples whose points differed by their rounding to 6 decimals.)
   const bool any_cavity = std::find (cavity_group.begin (), cavity_group.end (), 1) != cavity_group.end ();
   for (int seed = 0; seed < m; ++seed)
   {
@@ -1078,17 +1098,17 @@ void RestrictedDelaunay::carve ()
           reached[u] = 1;
           members.push_back (u);
         }
-    std::size_t walls = 0, probes = 0;
+    std::size_t in_cavity = 0, probes = 0;
     const std::size_t stride = std::max<std::size_t> (1, members.size () / kWindingProbes);
     for (std::size_t i = 0; any_cavity && i < members.size (); i += stride, ++probes)
     {
       Eigen::Vector3d centroid = Eigen::Vector3d::Zero ();
       for (const int v : dt.tet (members[i]))
         centroid += dt.position (v);
-      sample_index->nearest ((centroid / 4.0).cast<float> (), 1, near);
-      walls += !near.empty () && cavity_group[point_group[near[0]]];
+      const int enclosing = enclosingSurfaces ((centroid / 4.0).cast<float> ());
+      in_cavity += enclosing >= 2 && enclosing % 2 == 0;
     }
-    if (2 * walls <= probes)
+    if (2 * in_cavity <= probes)
       for (const int t : members)
         inside[t] = 1;
   }

@@ -196,8 +196,13 @@ TEST (SphereCoverMesher, NestedSurfacesKeepTheCavity)
     std::vector<double> scales;
     std::vector<std::size_t> counts;
   };
+  // Four nested spheres: the cavities between the first and second and between the third and fourth lie
+  // between a wall facing in and a ball facing out (the vote by the nearest wall filled them, Euler 4). (With
+  // the innermost at radius 0.2 its vertices lay 6 % of its radius outside it: a strongly curved patch's planes
+  // meet outside it, which is not this test's subject.)
   const Nesting cases[] = {{Shape::Sphere, {1.0, 0.6}, {60000, 24000}},
                            {Shape::Sphere, {1.0, 0.6, 0.3}, {60000, 24000, 8000}},
+                           {Shape::Sphere, {1.0, 0.7, 0.45, 0.25}, {60000, 30000, 12000, 6000}},
                            {Shape::Box, {1.0, 0.5}, {70000, 20000}}};
   for (const Nesting &c : cases)
   {
@@ -221,7 +226,8 @@ TEST (SphereCoverMesher, NestedSurfacesKeepTheCavity)
     EXPECT_EQ (m.report.non_manifold_edges, 0u) << what;
     EXPECT_EQ (m.report.intersecting_pairs, 0u) << what;
     // Each face lies on one of the surfaces, and each surface faces out of the solid: its faces enclose its
-    // volume with a positive sign on the outermost surface and the innermost ball, negative on the cavity's wall.
+    // volume with a positive sign on the outermost surface and the balls within cavities, negative on the
+    // cavities' walls (every second surface from the outside).
     // (Facing is judged per surface, not per face: the crease pass leaves a few tiny folded slivers at a box's
     // edges, 2 of area 5e-6 and 2e-5 here.)
     std::size_t misplaced = 0;
@@ -250,7 +256,7 @@ TEST (SphereCoverMesher, NestedSurfacesKeepTheCavity)
       const double r = c.scales[s];
       const double truth = (c.shape == Shape::Sphere ? 4.0 / 3.0 * M_PI : 8.0 * 0.5 * 0.4 * 0.3) * r * r * r;
       // (At most as if the whole surface were offset by 0.01, half the distance a face may lie off it.)
-      EXPECT_NEAR (volume[s], s == 1 ? -truth : truth, 0.01 * test::area (c.shape, r)) << what << ", surface " << s;
+      EXPECT_NEAR (volume[s], s % 2 == 1 ? -truth : truth, 0.01 * test::area (c.shape, r)) << what << ", surface " << s;
     }
   }
 }
