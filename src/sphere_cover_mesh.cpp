@@ -281,9 +281,9 @@ private:
   std::vector<std::size_t> group_size;   // per group, its points
   std::vector<double> group_volume;      // per group, sum n . (p - centroid) / sum |p - centroid| (facing out)
   bool groups_decided = false;           // whether orientNormals has related the groups
-  std::vector<char> cavity_group;        // per group: it is a cavity's wall, facing in (turnCavities)
-  std::vector<std::vector<std::size_t>> closed_surface;  // per closed group, its winding subsample (else empty)
-  std::vector<double> closed_level;      // per closed group, its winding just inside (else 0)
+  bool any_cavity = false;               // whether turnCavities turned a group to face into its cavity
+  std::vector<std::vector<std::size_t>> winding_surface;  // per group, its winding subsample (turnCavities)
+  std::vector<double> closed_level;      // per group, its winding just inside if it is closed, else 0
   std::vector<int> vertex_ids;           // DT vertex of each row of the nearest-vertex search
   std::vector<int> point_vertex;         // per point, its kNearestVertices nearest (rows of vertex_ids)
   std::vector<float> point_vertex_d2;
@@ -796,7 +796,6 @@ std::vector<double> RestrictedDelaunay::closedLevels (const std::vector<std::vec
 void RestrictedDelaunay::turnCavities (std::vector<char> &turn)
 {
   const std::size_t groups = group_size.size ();
-  cavity_group.assign (groups, 0);
   const std::vector<std::vector<std::size_t>> members = groupMembers ();
   std::vector<std::vector<std::size_t>> surface (groups), probes (groups);
   std::vector<Eigen::AlignedBox3f> box (groups);
@@ -808,11 +807,6 @@ void RestrictedDelaunay::turnCavities (std::vector<char> &turn)
       box[g].extend (points[i]);
   }
   const std::vector<double> level = closedLevels (members, surface, probes);
-  closed_level = level;
-  closed_surface.assign (groups, {});
-  for (std::size_t g = 0; g < groups; ++g)
-    if (level[g] > 0.0)
-      closed_surface[g] = surface[g];
   for (std::size_t g = 0; g < groups; ++g)
   {
     if (level[g] <= 0.0)
@@ -830,17 +824,19 @@ void RestrictedDelaunay::turnCavities (std::vector<char> &turn)
     if (enclosing > 0)
     {
       turn[g] = enclosing % 2;
-      cavity_group[g] = turn[g];
+      any_cavity = any_cavity || turn[g];
     }
   }
+  closed_level = level;
+  winding_surface = std::move (surface);  // for carve's enclosingSurfaces
 }
 
 int RestrictedDelaunay::enclosingSurfaces (const Eigen::Vector3f &q) const
 {
   int count = 0;
-  for (std::size_t g = 0; g < closed_surface.size (); ++g)
-    if (!closed_surface[g].empty ())
-      count += std::abs (winding (closed_surface[g], q)) > 0.5 * closed_level[g];  // (a cavity's wall is turned)
+  for (std::size_t g = 0; g < closed_level.size (); ++g)
+    if (closed_level[g] > 0.0)
+      count += std::abs (winding (winding_surface[g], q)) > 0.5 * closed_level[g];  // (a cavity's wall is turned)
   return count;
 }
 
@@ -1084,7 +1080,6 @@ void RestrictedDelaunay::carve ()
   // cavity's wall was what most of their tetrahedra lay nearest to; in a hollow ball holding a smaller ball the
   // cavity's tetrahedra lie nearer the small ball about as often, and the vote filled the cavity on 4 of 5
   // samples whose points differed by their rounding to 6 decimals.)
-  const bool any_cavity = std::find (cavity_group.begin (), cavity_group.end (), 1) != cavity_group.end ();
   for (int seed = 0; seed < m; ++seed)
   {
     if (!dt.alive (seed) || inside[seed] || reached[seed])
