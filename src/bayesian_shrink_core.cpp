@@ -48,6 +48,7 @@ constexpr double kWidestRadius = 0.033;          // the neighbourhood at most 0.
 constexpr int kNoiseRounds = 5;                  // widenings of the noise measure at most
 constexpr double kSettledGrowth = 1.3;           // see neighbourhoodForNoise
 constexpr double kOneSheetKurtosis = 2.4;        // see neighbourhoodForNoise
+constexpr double kTwoSheetBimodality = 0.5;      // see neighbourhoodForNoise
 constexpr double kRobustPerNoise = 1.0;          // the robust weights' scale at least the noise deviation
 constexpr int kNoiseProbe = 96;                  // the first measurement's neighbourhood
 constexpr std::size_t kNoiseSamples = 2000;      // points it is measured at
@@ -178,6 +179,7 @@ struct NoiseMeasure
   double ratio = 0.0;      // (deviation / spacing)^2
   double deviation = 0.0;  // across the surface, in the cloud's units
   double kurtosis = 0.0;   // of the spread across the surface
+  double bimodality = 0.0; // of the same: (skewness^2 + 1) / kurtosis
 };
 
 NoiseMeasure measureNoise (const std::vector<float> &xyz, int k, int threads)
@@ -193,7 +195,8 @@ NoiseMeasure measureNoise (const std::vector<float> &xyz, int k, int threads)
   std::vector<float> sq_distances;
   nearestTargets (xyz, queries, k, threads, indices, sq_distances);
   const std::size_t samples = queries.size () / 3;
-  std::vector<double> ratio (samples, -1.0), variance (samples, -1.0), kurtosis (samples, -1.0);
+  std::vector<double> ratio (samples, -1.0), variance (samples, -1.0), kurtosis (samples, -1.0),
+      bimodality (samples, -1.0);
 #pragma omp parallel for schedule(static) num_threads(threadCount (threads))
   for (std::ptrdiff_t q = 0; q < static_cast<std::ptrdiff_t> (samples); ++q)
   {
@@ -222,14 +225,17 @@ NoiseMeasure measureNoise (const std::vector<float> &xyz, int k, int threads)
       // The spread across the surface, as its kurtosis: 3 for one noisy sheet (about 2.5 cut by the ball), about 2
       // for two sheets 3 deviations apart.
       const Eigen::Vector3d normal = eig.eigenvectors ().col (0), centre = sum / count;
-      double fourth = 0.0;
+      double third = 0.0, fourth = 0.0;
       for (int j = 0; j < count; ++j)
       {
         const int i = indices[static_cast<std::size_t> (q) * k + j];
         const double z = normal.dot (Eigen::Vector3d (xyz[3 * i], xyz[3 * i + 1], xyz[3 * i + 2]) - origin - centre);
+        third += z * z * z;
         fourth += z * z * z * z;
       }
       kurtosis[q] = fourth / count / (l[0] * l[0]);
+      const double skewness = third / count / std::pow (l[0], 1.5);
+      bimodality[q] = (skewness * skewness + 1.0) / kurtosis[q];
     }
     // A disk of radius R holds the count points on pi R^2 = 2 pi (l1 + l2 - 2 l0) of surface.
     const double in_plane = l[1] + l[2] - 2.0 * l[0];
@@ -250,6 +256,7 @@ NoiseMeasure measureNoise (const std::vector<float> &xyz, int k, int threads)
   noise.ratio = median (ratio);
   noise.deviation = std::sqrt (median (variance));
   noise.kurtosis = median (kurtosis);
+  noise.bimodality = median (bimodality);
   return noise;
 }
 
@@ -258,15 +265,21 @@ NoiseMeasure measureNoise (const std::vector<float> &xyz, int k, int threads)
 // underestimates it), until a widening raises the measure by less than kSettledGrowth (noise is the same at every
 // width once the neighbourhood is wider than it) or asks for no wider one. Its radius, sqrt (kNeighboursPerNoise /
 // pi) = 2.5 noise deviations, is at most kWidestRadius x the diagonal: wider, the frames blend across creases
-// (fandisk at 2 % noise: RMS 0.91 % with all it asked for, 1,200; 0.71 % at this bound, 820; 0.60 % at 512). The
-// measure alone cannot tell a thin part from noise (the plate at 1 % noise, faces 3 deviations apart, measured as
-// a thicker sheet and asked for a neighbourhood that merged its faces: RMS 1.30 % against 0.51 % with the 128
-// nearest); the spread's shape can: across one noisy sheet, cut by the neighbourhood's ball, its kurtosis was
-// 2.50-2.57 once settled (sphere, cylinder, box, torus, fandisk at 1-2 % noise, 100,000 to 2,000,000 points),
-// across the plate's two faces 2.12-2.22. Below kOneSheetKurtosis, or not settled within kNoiseRounds, no wider
-// neighbourhood than the widest step is asked for. At 2M points the noise spans 11 spacings: the first measure was
-// 9x too low and settled after three widenings; 2M torus, 1 % noise: RMS to the truth 0.078 % against 0.55 % with
-// the earlier two widenings and at most 512 points.
+// (fandisk at 2 % noise: RMS 0.91 % with all it asked for, 1,200; 0.71 % at this bound, 820; 0.60 % at 512). Not
+// settled within kNoiseRounds, no wider neighbourhood than the widest step is asked for. At 2M points the noise
+// spans 11 spacings: the first measure was 9x too low and settled after three widenings; 2M torus, 1 % noise: RMS
+// to the truth 0.078 % against 0.55 % with the earlier two widenings and at most 512 points.
+//
+// The measure alone cannot tell a thin part from noise: the plate (faces 3 % of the diagonal apart) at 1 % noise
+// was measured as a thicker sheet and asked for a neighbourhood that merged its faces (RMS 1.30 %); sparsely
+// sampled at 0.2 % noise, its faces 3.7 spacings apart, likewise (15,000 points: 128 neighbours, RMS 1.16 %). The
+// spread's shape can: across one noisy sheet, cut by the neighbourhood's ball, its kurtosis was 2.50-2.97 and its
+// bimodality coefficient (skewness^2 + 1) / kurtosis 0.37-0.44 (sphere, cylinder, box, torus, fandisk, octahedron,
+// 15,000 to 2,000,000 points, 0.2-2 % noise); across both faces the kurtosis was 1.4-2.2, and where the ball held
+// one face and a slice of the other (skewed) the coefficient was 0.56-0.87 (a uniform spread has 0.56). Either way
+// the noise is measured again among the support set's neighbours. Measured (RMS, seed 21): plate 15,000 points at
+// 0.2 % noise 1.16 -> 0.44 %, 30,000 points at 0.5 % noise 0.39 -> 0.20 %, 100,000 points at 1 % noise 0.50 -> 0.46 % (128 ->
+// 48 neighbours).
 double neighbourhoodForNoise (const std::vector<float> &xyz, int threads, NoiseMeasure &noise)
 {
   Bounds box;
@@ -290,8 +303,14 @@ double neighbourhoodForNoise (const std::vector<float> &xyz, int threads, NoiseM
   }
   const double widest_step = kNeighbourSteps[std::size (kNeighbourSteps) - 1];
   const double asked = wanted (noise);
-  const bool one_sheet = settled && noise.kurtosis >= kOneSheetKurtosis;
-  return std::max (double (kNeighbourSteps[0]), one_sheet ? asked : std::min (asked, widest_step));
+  // Two faces of a thin part within the probe, not one noisy sheet: the noise is measured again among the
+  // support set's neighbours, within one face where the sampling resolves it.
+  if (noise.kurtosis < kOneSheetKurtosis || noise.bimodality > kTwoSheetBimodality)
+  {
+    noise = measureNoise (xyz, kDefaultSupportSize, threads);
+    return std::max (double (kNeighbourSteps[0]), std::min (wanted (noise), widest_step));
+  }
+  return std::max (double (kNeighbourSteps[0]), settled ? asked : std::min (asked, widest_step));
 }
 
 // The row length for a neighbourhood of \a wanted points: its step rounded down, at most the widest step.

@@ -123,8 +123,9 @@ TEST (BayesianShrink, HeavyNoiseFandiskBeatsMovingLeastSquares)
 
 // A thin part at heavy noise looks like one thicker sheet to the noise measure: the plate's faces, 3 noise
 // deviations apart, asked for 1,345 neighbours, which merged them (RMS 1.30 % of the diagonal). The spread's
-// kurtosis across the surface tells two sheets (2.1-2.2) from one (2.5-2.6): the plate keeps the 128 nearest.
-// Measured, seed 21: RMS 0.50 %, k 128; a torus at 2 % noise (one sheet) is given 729.
+// kurtosis across the surface tells two sheets (2.1-2.2) from one (2.5-2.6), and the noise is measured again in
+// a narrower neighbourhood. Measured, seed 21: RMS 0.46 %, k 48 (the 128 nearest: 0.50 %); a torus at 2 % noise
+// (one sheet) is given 729.
 TEST (BayesianShrink, ThinPlateFacesAreNotMergedByAWideNeighbourhood)
 {
   const test::MatrixShape plate = test::matrixShape ("plate", std::string (BAYESMESH_DATA_DIR) + "/fandisk.off");
@@ -137,6 +138,22 @@ TEST (BayesianShrink, ThinPlateFacesAreNotMergedByAWideNeighbourhood)
   const double rms = rmsToTruth (test::filterAndShrink (plate.sample (o).cloud, shrink), *plate.truth);
   EXPECT_LE (shrink.getNeighboursUsed (), 128);
   EXPECT_LE (rms, 0.007);
+}
+
+// A sparsely sampled thin part: the plate's faces 3.7 spacings apart at 15,000 points and 0.2 % noise, which the
+// noise measure took for one thick sheet (kurtosis 1.4, bimodality 0.84) and asked 128 neighbours for, merging the
+// faces. Measured, seed 21: RMS 1.16 % of the diagonal before the bimodality test, 0.44 % (k 48) after.
+TEST (BayesianShrink, SparselySampledThinPlateKeepsItsFaces)
+{
+  const test::MatrixShape plate = test::matrixShape ("plate", std::string (BAYESMESH_DATA_DIR) + "/fandisk.off");
+  test::SampleOptions o;
+  o.num_points = 15000;
+  o.noise = 0.002;
+  o.seed = 21;
+  BayesianShrink<pcl::PointXYZ> shrink;
+  const double rms = rmsToTruth (test::filterAndShrink (plate.sample (o).cloud, shrink), *plate.truth);
+  std::printf ("plate, 15,000 points: RMS %.4f %% (k %d)\n", 100 * rms, shrink.getNeighboursUsed ());
+  EXPECT_LE (rms, 0.006);
 }
 
 TEST (BayesianShrink, BoxBeatsMovingLeastSquaresAndKeepsEdges)
