@@ -109,6 +109,22 @@ void expectHeavyNoiseBeatsMovingLeastSquares (const std::string &name, double ou
   }
 }
 
+// The thin plate (faces 3 % of the diagonal apart) sampled with seed 21, filtered and shrunk: RMS distance to its
+// truth, fraction of the diagonal, and the neighbourhood the shrink used.
+double shrunkPlateRms (std::size_t n, double noise, double outliers, int &neighbours)
+{
+  const test::MatrixShape plate = test::matrixShape ("plate", std::string (BAYESMESH_DATA_DIR) + "/fandisk.off");
+  test::SampleOptions o;
+  o.num_points = n;
+  o.noise = noise;
+  o.outlier_fraction = outliers;
+  o.seed = 21;
+  BayesianShrink<pcl::PointXYZ> shrink;
+  const double rms = rmsToTruth (test::filterAndShrink (plate.sample (o).cloud, shrink), *plate.truth);
+  neighbours = shrink.getNeighboursUsed ();
+  return rms;
+}
+
 }  // namespace
 
 TEST (BayesianShrink, HeavyNoiseTorusBeatsMovingLeastSquares)
@@ -128,15 +144,9 @@ TEST (BayesianShrink, HeavyNoiseFandiskBeatsMovingLeastSquares)
 // (one sheet) is given 729.
 TEST (BayesianShrink, ThinPlateFacesAreNotMergedByAWideNeighbourhood)
 {
-  const test::MatrixShape plate = test::matrixShape ("plate", std::string (BAYESMESH_DATA_DIR) + "/fandisk.off");
-  test::SampleOptions o;
-  o.num_points = 100000;
-  o.noise = 0.01;
-  o.outlier_fraction = 0.2;
-  o.seed = 21;
-  BayesianShrink<pcl::PointXYZ> shrink;
-  const double rms = rmsToTruth (test::filterAndShrink (plate.sample (o).cloud, shrink), *plate.truth);
-  EXPECT_LE (shrink.getNeighboursUsed (), 128);
+  int neighbours = 0;
+  const double rms = shrunkPlateRms (100000, 0.01, 0.2, neighbours);
+  EXPECT_LE (neighbours, 128);
   EXPECT_LE (rms, 0.007);
 }
 
@@ -145,14 +155,9 @@ TEST (BayesianShrink, ThinPlateFacesAreNotMergedByAWideNeighbourhood)
 // faces. Measured, seed 21: RMS 1.16 % of the diagonal before the bimodality test, 0.44 % (k 48) after.
 TEST (BayesianShrink, SparselySampledThinPlateKeepsItsFaces)
 {
-  const test::MatrixShape plate = test::matrixShape ("plate", std::string (BAYESMESH_DATA_DIR) + "/fandisk.off");
-  test::SampleOptions o;
-  o.num_points = 15000;
-  o.noise = 0.002;
-  o.seed = 21;
-  BayesianShrink<pcl::PointXYZ> shrink;
-  const double rms = rmsToTruth (test::filterAndShrink (plate.sample (o).cloud, shrink), *plate.truth);
-  std::printf ("plate, 15,000 points: RMS %.4f %% (k %d)\n", 100 * rms, shrink.getNeighboursUsed ());
+  int neighbours = 0;
+  const double rms = shrunkPlateRms (15000, 0.002, 0.0, neighbours);
+  std::printf ("plate, 15,000 points: RMS %.4f %% (k %d)\n", 100 * rms, neighbours);
   EXPECT_LE (rms, 0.006);
 }
 
