@@ -270,15 +270,15 @@ NoiseMeasure measureNoise (const std::vector<float> &xyz, int k, int threads)
 // spans 11 spacings: the first measure was 9x too low and settled after three widenings; 2M torus, 1 % noise: RMS
 // to the truth 0.078 % against 0.55 % with the earlier two widenings and at most 512 points.
 //
-// The measure alone cannot tell a thin part from noise: the plate (faces 3 % of the diagonal apart) at 1 % noise
-// was measured as a thicker sheet and asked for a neighbourhood that merged its faces (RMS 1.30 %); sparsely
-// sampled at 0.2 % noise, its faces 3.7 spacings apart, likewise (15,000 points: 128 neighbours, RMS 1.16 %). The
-// spread's shape can: across one noisy sheet, cut by the neighbourhood's ball, its kurtosis was 2.50-2.97 (15,000
-// to 2,000,000 points) and its bimodality coefficient (skewness^2 + 1) / kurtosis 0.37-0.44 (sphere, cylinder, box,
-// torus, fandisk, octahedron, 15,000 to 100,000 points, 0.2-2 % noise); across both faces the kurtosis was 1.4-2.2, and where the ball held
-// one face and a slice of the other (skewed) the coefficient was 0.56-0.87 (a uniform spread has 0.56). Either way
-// the noise is measured again among the support set's neighbours. Measured (RMS, seed 21): plate 15,000 points at
-// 0.2 % noise 1.16 -> 0.44 %, 30,000 points at 0.5 % noise 0.39 -> 0.20 %, 100,000 points at 1 % noise 0.50 -> 0.46 % (128 ->
+// The measure alone cannot tell a thin part from noise: the plate (faces 3 % of the diagonal apart) at 1 % noise was
+// measured as a thicker sheet and asked for a neighbourhood that merged its faces (RMS 1.30 %); sparsely sampled at
+// 0.2 % noise, its faces 3.7 spacings apart, likewise (15,000 points: 128 neighbours, RMS 1.16 %). The spread's shape
+// can: across one noisy sheet, cut by the neighbourhood's ball, its kurtosis was 2.50-2.97 (15,000 to 2,000,000 points)
+// and its bimodality coefficient (skewness^2 + 1) / kurtosis 0.37-0.44 (sphere, cylinder, box, torus, fandisk,
+// octahedron, 15,000 to 100,000 points, 0.2-2 % noise); across both faces the kurtosis was 1.4-2.2, and where the ball
+// held one face and a slice of the other (skewed) the coefficient was 0.56-0.87 (a uniform spread has 0.56). Either way
+// the noise is measured again among the support set's neighbours. Measured (RMS, seed 21): plate 15,000 points at 0.2 %
+// noise 1.16 -> 0.44 %, 30,000 points at 0.5 % noise 0.39 -> 0.20 %, 100,000 points at 1 % noise 0.50 -> 0.46 % (128 ->
 // 48 neighbours).
 double neighbourhoodForNoise (const std::vector<float> &xyz, int threads, NoiseMeasure &noise)
 {
