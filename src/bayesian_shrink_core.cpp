@@ -222,8 +222,9 @@ NoiseMeasure measureNoise (const std::vector<float> &xyz, int k, int threads)
     const Eigen::Vector3d l = eig.eigenvalues ();
     if (l[0] > 0.0)
     {
-      // The spread across the surface, as its kurtosis: 3 for one noisy sheet (about 2.5 cut by the ball), about 2
-      // for two sheets 3 deviations apart.
+      // The spread across the surface, as its kurtosis (3 for one noisy sheet, about 2.5 cut by the ball; about 2
+      // for two sheets 3 deviations apart) and its skewness (one sheet and a slice of another): see
+      // neighbourhoodForNoise.
       const Eigen::Vector3d normal = eig.eigenvectors ().col (0), centre = sum / count;
       double third = 0.0, fourth = 0.0;
       for (int j = 0; j < count; ++j)
@@ -302,15 +303,13 @@ double neighbourhoodForNoise (const std::vector<float> &xyz, int threads, NoiseM
     settled = !(noise.ratio >= kSettledGrowth * previous) || wanted (noise) <= probe;
   }
   const double widest_step = kNeighbourSteps[std::size (kNeighbourSteps) - 1];
-  const double asked = wanted (noise);
   // Two faces of a thin part within the probe, not one noisy sheet: the noise is measured again among the
   // support set's neighbours, within one face where the sampling resolves it.
-  if (noise.kurtosis < kOneSheetKurtosis || noise.bimodality > kTwoSheetBimodality)
-  {
+  const bool two_faces = noise.kurtosis < kOneSheetKurtosis || noise.bimodality > kTwoSheetBimodality;
+  if (two_faces)
     noise = measureNoise (xyz, kDefaultSupportSize, threads);
-    return std::max (double (kNeighbourSteps[0]), std::min (wanted (noise), widest_step));
-  }
-  return std::max (double (kNeighbourSteps[0]), settled ? asked : std::min (asked, widest_step));
+  const double asked = wanted (noise);
+  return std::max (double (kNeighbourSteps[0]), settled && !two_faces ? asked : std::min (asked, widest_step));
 }
 
 // The row length for a neighbourhood of \a wanted points: its step rounded down, at most the widest step.

@@ -211,6 +211,9 @@ private:
   void orientNormals ();
   void orientPoints ();
   void turnCavities (std::vector<char> &turn);
+  /** Whether closed group \a g encloses \a q: its winding there beyond half its level just inside (either sign:
+    * a cavity's wall is turned). */
+  bool encloses (std::size_t g, const Eigen::Vector3f &q) const;
   /** How many closed groups enclose \a q (turnCavities' winding levels): even is empty space, odd solid. */
   int enclosingSurfaces (const Eigen::Vector3f &q) const;
   /** The points of each group (indices into points). */
@@ -806,19 +809,20 @@ void RestrictedDelaunay::turnCavities (std::vector<char> &turn)
     for (const std::size_t i : members[g])
       box[g].extend (points[i]);
   }
-  const std::vector<double> level = closedLevels (members, surface, probes);
+  closed_level = closedLevels (members, surface, probes);
+  winding_surface = std::move (surface);  // kept for carve's enclosingSurfaces
   for (std::size_t g = 0; g < groups; ++g)
   {
-    if (level[g] <= 0.0)
+    if (closed_level[g] <= 0.0)
       continue;
     int enclosing = 0;
     for (std::size_t h = 0; h < groups; ++h)
     {
-      if (h == g || level[h] <= 0.0 || !box[h].contains (box[g]))
+      if (h == g || closed_level[h] <= 0.0 || !box[h].contains (box[g]))
         continue;
       std::size_t within = 0;
       for (const std::size_t i : probes[g])
-        within += winding (surface[h], points[i]) > 0.5 * level[h];
+        within += encloses (h, points[i]);
       enclosing += 2 * within > probes[g].size ();
     }
     if (enclosing > 0)
@@ -827,16 +831,18 @@ void RestrictedDelaunay::turnCavities (std::vector<char> &turn)
       any_cavity = any_cavity || turn[g];
     }
   }
-  closed_level = level;
-  winding_surface = std::move (surface);  // for carve's enclosingSurfaces
+}
+
+bool RestrictedDelaunay::encloses (std::size_t g, const Eigen::Vector3f &q) const
+{
+  return std::abs (winding (winding_surface[g], q)) > 0.5 * closed_level[g];
 }
 
 int RestrictedDelaunay::enclosingSurfaces (const Eigen::Vector3f &q) const
 {
   int count = 0;
   for (std::size_t g = 0; g < closed_level.size (); ++g)
-    if (closed_level[g] > 0.0)
-      count += std::abs (winding (winding_surface[g], q)) > 0.5 * closed_level[g];  // (a cavity's wall is turned)
+    count += closed_level[g] > 0.0 && encloses (g, q);
   return count;
 }
 
