@@ -71,12 +71,14 @@ int main (int argc, char **argv)
 {
   return app::run ([&] {
     const std::vector<app::Option> options = {
-        {"-shapes", "LIST", "comma-separated: sphere,box,octahedron,cylinder,torus,fandisk,plate,uneven", "all"},
+        {"-shapes", "LIST", "comma-separated: sphere,box,octahedron,cylinder,torus,fandisk,plate,uneven; none: only -meshes", "all"},
         {"-cases", "LIST", "noise:outliers pairs (fractions of the diagonal and of the points)", "0.005:0.05,0.01:0.2"},
         {"-tolerances", "LIST", "mesher tolerances", "0.0005,0.001,0.002,0.005"},
         {"-seeds", "LIST", "sampling seeds", "1,2,3,4,5"},
         {"-n", "N", "points per sample", "100000"},
         {"-fandisk", "PATH", "the fandisk mesh", "test/data/fandisk.off"},
+        {"-meshes", "LIST", "comma-separated closed mesh files, each one more shape, named by its file name (with the "
+                            "Euler characteristic of its own mesh)", "none"},
         {"-greedy", "0|1", "run PCL's SOR + MLS + greedy triangulation for the comparisons", "1"},
         {"-csv", "FILE", "also write every run as CSV", ""},
         {"-save", "DIR", "also write each sample's input and shrunk cloud (.pcd) and each mesh (.ply) into DIR", ""},
@@ -95,8 +97,12 @@ int main (int argc, char **argv)
                        options);
       return 0;
     }
-    const std::vector<std::string> shapes =
-        args.text ("-shapes", "all") == "all" ? test::matrixShapeNames () : split (args.text ("-shapes", ""));
+    const std::string shape_list = args.text ("-shapes", "all");
+    const std::vector<std::string> shapes = shape_list == "all"    ? test::matrixShapeNames ()
+                                            : shape_list == "none" ? std::vector<std::string> ()
+                                                                   : split (shape_list);
+    const std::vector<std::string> mesh_files =
+        args.text ("-meshes", "none") == "none" ? std::vector<std::string> () : split (args.text ("-meshes", ""));
     std::vector<std::pair<double, double>> cases;
     for (const auto &c : split (args.text ("-cases", "0.005:0.05,0.01:0.2")))
     {
@@ -132,9 +138,14 @@ int main (int argc, char **argv)
                  "corner % | mesh s | valid | tol |\n|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"
                  "---:|---:|---:|---:|---:|---:|---:|---|---|\n");
     std::map<std::string, Tally> tally;  // per shape, case and tolerance
+    std::vector<test::MatrixShape> all;
     for (const auto &name : shapes)
+      all.push_back (test::matrixShape (name, args.text ("-fandisk", "test/data/fandisk.off")));
+    for (const auto &file : mesh_files)
+      all.push_back (test::meshFileShape (file));
+    for (const test::MatrixShape &shape : all)
     {
-      const test::MatrixShape shape = test::matrixShape (name, args.text ("-fandisk", "test/data/fandisk.off"));
+      const std::string &name = shape.name;
       const double diagonal = shape.truth->diagonal ();
       const bool sharp = name == "box" || name == "fandisk";
       for (const auto &[noise, outliers] : cases)

@@ -526,3 +526,21 @@ TEST_F (Apps, ExtremeScalesAreHandled)
   const Result m = run ("bayesmesh_mesh", path ("tiny.pcd") + " " + path ("tiny.obj"));
   EXPECT_EQ (m.code, 0) << m.output;
 }
+
+TEST_F (Apps, MatrixTakesClosedMeshFilesAsShapes)
+{
+  // An octahedron (Euler 2) as a mesh file: one run, in a row named by the file; an open mesh is refused.
+  const std::string octahedron = write ("octa.off", "OFF\n6 8 0\n0.5 0 0\n-0.5 0 0\n0 0.5 0\n0 -0.5 0\n0 0 0.5\n"
+                                                    "0 0 -0.5\n3 0 2 4\n3 2 1 4\n3 1 3 4\n3 3 0 4\n3 2 0 5\n3 1 2 5\n"
+                                                    "3 3 1 5\n3 0 3 5\n");
+  const Result r = run ("bayesmesh_matrix", "-shapes none -meshes " + octahedron +
+                                                " -n 20000 -cases 0.005:0 -tolerances 0.002 -seeds 1 -greedy 0");
+  EXPECT_EQ (r.code, 0) << r.output;
+  EXPECT_NE (r.output.find ("| octa | 0.005 | 0 | 1 | 0.002 |"), std::string::npos) << r.output;
+  EXPECT_NE (r.output.find ("| octa 0.005:0 0.002 | 1 |"), std::string::npos) << r.output;
+
+  const std::string open = write ("open.off", "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n");
+  const Result refused = run ("bayesmesh_matrix", "-shapes none -meshes " + open + " -greedy 0");
+  EXPECT_EQ (refused.code, 1) << refused.output;
+  EXPECT_NE (refused.output.find ("not a closed manifold mesh"), std::string::npos) << refused.output;
+}

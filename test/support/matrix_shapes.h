@@ -27,4 +27,10 @@ struct MatrixShape {
 MatrixShape matrixShape(const std::string& name, const std::string& fandisk_path);
 std::vector<std::string> matrixShapeNames();
 
+// A shape from any closed triangle mesh file (loadMesh's formats), named by its file name without the folder and
+// extension, with the Euler characteristic of the file's own mesh (V - E + F): for shapes the matrix does not
+// hold (a CAD part with thin parts, a scanned model's watertight mesh). Throws std::invalid_argument for a mesh
+// with a border or a non-manifold edge (no true inside to measure the mesh's topology against).
+MatrixShape meshFileShape(const std::string& path);
+
 }  // namespace bayesmesh::test
