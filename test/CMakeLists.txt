@@ -44,7 +44,7 @@ if(BAYESMESH_BUILD_APPS)
   bayesmesh_add_test(test_apps)
   target_compile_definitions(test_apps PRIVATE BAYESMESH_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
   add_dependencies(test_apps bayesmesh_density_filter bayesmesh_weights bayesmesh_shrink bayesmesh_mesh
-                   bayesmesh_reconstruct bayesmesh_render bayesmesh_compare)
+                   bayesmesh_reconstruct bayesmesh_render bayesmesh_compare bayesmesh_matrix)
   # bayesmesh_render's pictures are read back with VTK's PNG reader.
   target_compile_definitions(test_apps PRIVATE BAYESMESH_DATA_DIR="${CMAKE_SOURCE_DIR}/test/data")
   target_link_libraries(test_apps PRIVATE VTK::IOImage)

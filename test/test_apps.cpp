@@ -534,7 +534,7 @@ TEST_F (Apps, MatrixTakesClosedMeshFilesAsShapes)
                                                     "0 0 -0.5\n3 0 2 4\n3 2 1 4\n3 1 3 4\n3 3 0 4\n3 2 0 5\n3 1 2 5\n"
                                                     "3 3 1 5\n3 0 3 5\n");
   const Result r = run ("bayesmesh_matrix", "-shapes none -meshes " + octahedron +
-                                                " -n 20000 -cases 0.005:0 -tolerances 0.002 -seeds 1 -greedy 0");
+                                                " -n 10000 -cases 0.005:0 -tolerances 0.002 -seeds 1 -greedy 0");
   EXPECT_EQ (r.code, 0) << r.output;
   EXPECT_NE (r.output.find ("| octa | 0.005 | 0 | 1 | 0.002 |"), std::string::npos) << r.output;
   EXPECT_NE (r.output.find ("| octa 0.005:0 0.002 | 1 |"), std::string::npos) << r.output;
