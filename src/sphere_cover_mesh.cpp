@@ -7,6 +7,7 @@
 #include <Eigen/Geometry>
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <cstdint>
@@ -30,8 +31,12 @@ constexpr double kMinClosedFragment = 1e-3;
 constexpr std::size_t kMinComponentTriangles = 8;
 // An unsampled region larger than this share of its surface's sampled area is no hole but an open side.
 constexpr double kMaxFillShare = 0.25;
+// A face of a removed region stays for the points nearest to it only where it spans them: each of its corners
+// within this many of its sphere's radii of one of those points (see classifyUnsampled).
+constexpr float kServedCornerReach = 1.0f;
 // The centre of a vertex made in a fill, which stands for no sphere.
 constexpr std::size_t kFillVertex = std::numeric_limits<std::size_t>::max ();
+constexpr float kInfinity = std::numeric_limits<float>::infinity ();
 // A fill face whose circumradius exceeds this many times the local edge length is split (an equilateral face
 // of that edge length has 0.58).
 constexpr double kOversizedFill = 0.8;
@@ -1967,10 +1972,23 @@ void RestrictedDelaunay::classifyUnsampled ()
   }
   for (std::size_t t = 0; t < count; ++t)
     face_sampled.emplace (cornersKey (tris[t]), supported[t]);
-  std::vector<char> needed (count, 0);
+  // Faces some point has as its nearest (within far), and each corner's distance to the nearest such point in
+  // its sphere's radii.
+  std::vector<std::array<float, 3>> corner_reach (count, {kInfinity, kInfinity, kInfinity});
   for (std::size_t i = 0; i < points.size (); ++i)
     if (point_triangle[i] >= 0 && point_distance[i] <= far)
-      needed[point_triangle[i]] = 1;
+    {
+      const int t = point_triangle[i];
+      for (int e = 0; e < 3; ++e)
+      {
+        const int v = tris[t][e];
+        const float d = (dt.position (v).cast<float> () - points[i]).norm ();
+        corner_reach[t][e] = std::min (corner_reach[t][e], d / std::max (radius[v], std::numeric_limits<float>::min ()));
+      }
+    }
+  std::vector<char> needed (count, 0);
+  for (std::size_t t = 0; t < count; ++t)
+    needed[t] = *std::max_element (corner_reach[t].begin (), corner_reach[t].end ()) <= kServedCornerReach;
   tri_state.assign (count, kSampled);
   on_edge.clear ();
   for (std::size_t t = 0; t < count; ++t)
@@ -2055,7 +2073,15 @@ void RestrictedDelaunay::classifyUnsampled ()
     open = open || region_area > kMaxFillShare * sampled_area[part[seed]];
     const bool remove = open || static_cast<double> (border) > hole_limit;
     // A removed region keeps the faces that some point has as its nearest (the rim of a scan's border): the
-    // points stay on the mesh.
+    // points stay on the mesh. But only faces that span those points, each corner's sphere holding one of them
+    // (kServedCornerReach): a face with a corner beyond the spheres of all the points it serves is a flap from a
+    // scan's rim across its unscanned back, a web from a thin part's rim to its tip, or a bridge to another piece.
+    // Measured (mesher alone on the shrunk clouds of 8 real inputs, tolerances 0.002 and 0.0002; P the share of
+    // the mesh's area within 0.5 % of the diagonal of a point, R the share of the points within that of the
+    // mesh): the mean F-score of P and R 0.642 with every such face kept, 0.740 / 0.765 / 0.774 with corners
+    // within 4 / 2 / 1 radii; a single dragon scan at 0.0002 P 0.50 -> 0.76 (R 0.990 -> 0.986), five_people
+    // 0.32 -> 0.96 (R 0.926 -> 0.791: its sparse background was covered by flaps only). screwdriver.off at
+    // 0.002: p99 distance 8.3 -> 0.5 % of the diagonal.
     for (const int t : region)
       tri_state[t] = !remove ? kFill : needed[t] ? kSampled : kRemoved;
     if (remove)
