@@ -36,7 +36,6 @@ constexpr double kMaxFillShare = 0.25;
 constexpr float kServedCornerReach = 1.0f;
 // The centre of a vertex made in a fill, which stands for no sphere.
 constexpr std::size_t kFillVertex = std::numeric_limits<std::size_t>::max ();
-constexpr float kInfinity = std::numeric_limits<float>::infinity ();
 // A fill face whose circumradius exceeds this many times the local edge length is split (an equilateral face
 // of that edge length has 0.58).
 constexpr double kOversizedFill = 0.8;
@@ -1972,23 +1971,23 @@ void RestrictedDelaunay::classifyUnsampled ()
   }
   for (std::size_t t = 0; t < count; ++t)
     face_sampled.emplace (cornersKey (tris[t]), supported[t]);
-  // Faces some point has as its nearest (within far), and each corner's distance to the nearest such point in
-  // its sphere's radii.
-  std::vector<std::array<float, 3>> corner_reach (count, {kInfinity, kInfinity, kInfinity});
+  // Faces some point has as its nearest (within far), and which of their corners hold such a point within
+  // kServedCornerReach of their sphere's radius.
+  std::vector<std::array<bool, 3>> served (count, {false, false, false});
   for (std::size_t i = 0; i < points.size (); ++i)
     if (point_triangle[i] >= 0 && point_distance[i] <= far)
     {
-      const int t = point_triangle[i];
+      const Triangle &tri = tris[point_triangle[i]];
+      auto &corners = served[point_triangle[i]];
       for (int e = 0; e < 3; ++e)
       {
-        const int v = tris[t][e];
-        const float d = (dt.position (v).cast<float> () - points[i]).norm ();
-        corner_reach[t][e] = std::min (corner_reach[t][e], d / std::max (radius[v], std::numeric_limits<float>::min ()));
+        const float d = (dt.position (tri[e]).cast<float> () - points[i]).norm ();
+        corners[e] = corners[e] || d <= kServedCornerReach * radius[tri[e]];
       }
     }
   std::vector<char> needed (count, 0);
   for (std::size_t t = 0; t < count; ++t)
-    needed[t] = *std::max_element (corner_reach[t].begin (), corner_reach[t].end ()) <= kServedCornerReach;
+    needed[t] = served[t][0] && served[t][1] && served[t][2];
   tri_state.assign (count, kSampled);
   on_edge.clear ();
   for (std::size_t t = 0; t < count; ++t)

@@ -18,7 +18,6 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
-#include <cmath>
 #include <limits>
 #include <map>
 #include <memory>
@@ -340,7 +339,7 @@ TEST (SphereCoverMesher, SingleRangeScanMeshStaysOnItsPoints)
 {
   // The demo's input, one range scan of the dragon (open: its back unscanned). The faces kept at its rim for the
   // points nearest to them must span those points, not reach across the back as flaps. Measured, the share of the
-  // mesh's area within 0.5 % of the diagonal of a shrunk point: 0.507 when every face some point had as its
+  // mesh's area within 0.5 % of the diagonal of a shrunk point: 0.505 when every face some point had as its
   // nearest was kept, 0.647 now.
   const auto points = shrunk (loadPoints (std::string (BAYESMESH_DATA_DIR) + "/dragonStandRight_0.ply"));
   const Mesh m = mesh (points);
@@ -351,34 +350,11 @@ TEST (SphereCoverMesher, SingleRangeScanMeshStaysOnItsPoints)
     targets.insert (targets.end (), {p.x, p.y, p.z});
     box.extend (p.getVector3fMap ());
   }
-  // The mesh's area sampled evenly: samples at equal steps of the cumulative area, placed in their triangle by a
-  // golden-ratio sequence.
-  std::vector<double> cumulative;
-  double area = 0.0;
-  for (const auto &t : m.triangles)
-  {
-    area += 0.5 * (m.vertices[t[1]] - m.vertices[t[0]]).cross (m.vertices[t[2]] - m.vertices[t[0]]).norm ();
-    cumulative.push_back (area);
-  }
-  ASSERT_GT (area, 0.0);
   const std::size_t samples = 200000;
   std::vector<float> queries;
-  for (std::size_t i = 0; i < samples; ++i)
-  {
-    const double at = (static_cast<double> (i) + 0.5) / samples * area;
-    const std::size_t t = std::min<std::size_t> (
-        m.triangles.size () - 1, std::lower_bound (cumulative.begin (), cumulative.end (), at) - cumulative.begin ());
-    double u = std::fmod (0.6180339887 * i, 1.0), v = std::fmod (0.7548776662 * i, 1.0);
-    if (u + v > 1.0)
-    {
-      u = 1.0 - u;
-      v = 1.0 - v;
-    }
-    const auto &tri = m.triangles[t];
-    const Eigen::Vector3f q = m.vertices[tri[0]] + static_cast<float> (u) * (m.vertices[tri[1]] - m.vertices[tri[0]]) +
-                              static_cast<float> (v) * (m.vertices[tri[2]] - m.vertices[tri[0]]);
+  for (const Eigen::Vector3f &q : test::sampleMesh (m.vertices, m.triangles, samples, 1))
     queries.insert (queries.end (), {q.x (), q.y (), q.z ()});
-  }
+  ASSERT_EQ (queries.size (), 3 * samples);
   std::vector<int> nearest;
   std::vector<float> d2;
   nearestTargets (targets, queries, 1, 0, nearest, d2);

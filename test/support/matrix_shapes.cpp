@@ -1,12 +1,11 @@
 #include "matrix_shapes.h"
 
+#include <bayesmesh/mesh_checks.h>
 #include <bayesmesh/point_io.h>
 
-#include <algorithm>
-#include <cstdint>
 #include <filesystem>
 #include <stdexcept>
-#include <unordered_map>
+#include <string>
 
 namespace bayesmesh::test {
 
@@ -40,19 +39,12 @@ void addBox(const Eigen::Vector3f& lo, const Eigen::Vector3f& hi, std::vector<Ei
 MatrixShape meshFileShape(const std::string& path)
 {
   TriangleMesh mesh = loadMesh(path);
-  std::unordered_map<std::uint64_t, int> edge_faces;
-  for (const auto& t : mesh.triangles)
-    for (int e = 0; e < 3; ++e) {
-      const auto [a, b] = std::minmax(t[e], t[(e + 1) % 3]);
-      ++edge_faces[(static_cast<std::uint64_t>(a) << 32) | static_cast<std::uint32_t>(b)];
-    }
-  for (const auto& [edge, faces] : edge_faces)
-    if (faces != 2)
-      throw std::invalid_argument("'" + path + "' is not a closed manifold mesh: an edge has " + std::to_string(faces) +
-                                  " faces");
+  const MeshReport report = checkMesh(mesh.vertices, mesh.triangles);
+  if (report.boundary_edges > 0 || report.non_manifold_edges > 0)
+    throw std::invalid_argument("'" + path + "' is not a closed manifold mesh: " + std::to_string(report.boundary_edges) +
+                                " boundary and " + std::to_string(report.non_manifold_edges) + " non-manifold edges");
   const std::string name = std::filesystem::path(path).stem().string();
-  const long euler = static_cast<long>(mesh.vertices.size()) - static_cast<long>(edge_faces.size()) +
-                     static_cast<long>(mesh.triangles.size());
+  const long euler = report.euler;
   MatrixShape shape = fromMesh(name, std::move(mesh.vertices), std::move(mesh.triangles));
   shape.euler = euler;
   return shape;
