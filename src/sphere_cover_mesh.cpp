@@ -1985,9 +1985,7 @@ void RestrictedDelaunay::classifyUnsampled ()
         corners[e] = corners[e] || d <= kServedCornerReach * radius[tri[e]];
       }
     }
-  std::vector<char> needed (count, 0);
-  for (std::size_t t = 0; t < count; ++t)
-    needed[t] = served[t][0] && served[t][1] && served[t][2];
+  auto needed = [&] (int t) { return served[t][0] && served[t][1] && served[t][2]; };
   tri_state.assign (count, kSampled);
   on_edge.clear ();
   for (std::size_t t = 0; t < count; ++t)
@@ -2082,7 +2080,7 @@ void RestrictedDelaunay::classifyUnsampled ()
     // 0.32 -> 0.96 (R 0.926 -> 0.791: its sparse background was covered by flaps only). screwdriver.off at
     // 0.002: p99 distance 8.3 -> 0.5 % of the diagonal.
     for (const int t : region)
-      tri_state[t] = !remove ? kFill : needed[t] ? kSampled : kRemoved;
+      tri_state[t] = !remove ? kFill : needed (t) ? kSampled : kRemoved;
     if (remove)
       (open ? mesh.open_borders : mesh.holes_over_limit) += 1;
     else if (region.size () >= 2)

@@ -44,9 +44,8 @@ MatrixShape meshFileShape(const std::string& path)
     throw std::invalid_argument("'" + path + "' is not a closed manifold mesh: " + std::to_string(report.boundary_edges) +
                                 " boundary and " + std::to_string(report.non_manifold_edges) + " non-manifold edges");
   const std::string name = std::filesystem::path(path).stem().string();
-  const long euler = report.euler;
   MatrixShape shape = fromMesh(name, std::move(mesh.vertices), std::move(mesh.triangles));
-  shape.euler = euler;
+  shape.euler = report.euler;
   return shape;
 }
 
