@@ -4,6 +4,7 @@
 #include <bayesmesh/neighbours.h>
 #include <bayesmesh/sphere_cover.h>
 
+#include <Eigen/Eigenvalues>
 #include <Eigen/Geometry>
 
 #include <algorithm>
@@ -60,6 +61,13 @@ constexpr int kRimPoints = 12;
 constexpr int kRimNeighbours = 64;
 constexpr double kRimGap = 2.0 * M_PI / 3.0;
 constexpr float kRimCrease = 0.5f;  // cosine
+// Nor is it one face where the points' normals spread over more than one direction: the middle eigenvalue of their
+// scatter (sum n n^T / count) above kRimSpread, as at a corner or a crease that the shrink rounded, whatever their
+// largest angle to their mean. Measured: a box face 0.008; beside a box corner at 1 % noise 0.19-0.23, where a
+// vertex on the corner, its points all to one side, passed kRimCrease and left a 4-edge hole (tolerance 0.0005,
+// seed 5). Robustness matrix, seeds 1-10 (440 runs): 14 meshes changed; holes closed on the box (4 edges) and
+// fandisk (34, 29, 7); the plate's open edges fewer on 6 runs (none left on 4), more on one (41 -> 53).
+constexpr float kRimSpread = 0.1f;
 // The sample of the points the surface tests run on.
 constexpr std::size_t kSampleMin = 100000, kSamplePerVertex = 32;
 // The nearest points whose pairs orient the points.
@@ -1007,9 +1015,17 @@ bool RestrictedDelaunay::nearRim (int v) const
   if (!(mean.norm () > 0.0f))
     return true;
   mean.normalize ();
+  Eigen::Matrix3f scatter = Eigen::Matrix3f::Zero ();
   for (const int j : near)
+  {
     if (point_normal[j].dot (mean) < kRimCrease)
       return false;  // a crease's two faces, not a border
+    scatter.noalias () += point_normal[j] * point_normal[j].transpose ();
+  }
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3f> spread;
+  spread.computeDirect (scatter / static_cast<float> (near.size ()));
+  if (spread.eigenvalues ()[1] > kRimSpread)
+    return false;  // normals of more than one face
   const Eigen::Vector3f u = mean.unitOrthogonal (), w = mean.cross (u);
   thread_local std::vector<double> angle;
   angle.clear ();
