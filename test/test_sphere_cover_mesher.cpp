@@ -533,6 +533,14 @@ TEST (SphereCoverMesher, NoOpenBorderWhereThePointsHaveNone)
   }
 }
 
+// A vertex on a box corner has its points to one side, like a rim's; their normals, rounded by the shrink, stay
+// within 60 degrees of their mean but spread over three faces. Taken for a rim, the inside tetrahedra beyond it were
+// an open side: a 4-edge hole (box, 1 % noise, 20 % outliers, seed 5, tolerance 0.0005).
+TEST (SphereCoverMesher, NoOpenSideAtACorner)
+{
+  expectValidWithinTolerance ("box", 0.01, 0.2, 0.0005, 5, "box, 1 % noise, 20 % outliers, seed 5, tolerance 0.0005");
+}
+
 // At 1 % noise the shrink leaves stragglers beside the surface and gaps between its points; a sphere there of a
 // few points fits them whatever they are, and its vertex off the surface made a handle (fandisk, 20 % outliers,
 // seed 1, tolerance 0.0005: Euler 0 with spheres of any size; with at least 6 points a sphere, 2).
