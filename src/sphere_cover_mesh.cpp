@@ -1358,7 +1358,10 @@ std::vector<int> RestrictedDelaunay::edgeSectors (int v, int w, std::vector<std:
 // around an edge with four or more faces. A candidate that leaves a disk passing (17) is taken first, the
 // cheapest within twice the cheapest such and then the fairest (18); otherwise the cheapest. A tetrahedron
 // changes at most twice; a vertex no candidate mends has its star filled (or emptied, if it reaches the
-// bounding vertices), for good, which ends every loop.
+// bounding vertices), for good, which ends every loop. No tetrahedron at the bounding vertices turns inside here:
+// that opens the surface, and carve alone decides where it is open (at a rim of the points). A vertex's star with
+// such a tetrahedron inside counts as a disk when its fan is open, so the repair took that for a mend: a 4-edge
+// hole at a box corner (1 % noise, 20 % outliers, seed 10, tolerance 0.0005).
 void RestrictedDelaunay::makeManifold ()
 {
   const int n = dt.vertexCount ();
@@ -1431,7 +1434,7 @@ void RestrictedDelaunay::makeManifold ()
         bool allowed = true;
         for (const int t : candidates[c])
         {
-          allowed = allowed && !fixed[t] && flips[t] < 2;
+          allowed = allowed && !fixed[t] && flips[t] < 2 && (inside[t] || boundingCount (t) == 0);
           total += cost[t];
         }
         costs[c] = allowed ? total : std::numeric_limits<float>::infinity ();

@@ -541,6 +541,14 @@ TEST (SphereCoverMesher, NoOpenSideAtACorner)
   expectValidWithinTolerance ("box", 0.01, 0.2, 0.0005, 5, "box, 1 % noise, 20 % outliers, seed 5, tolerance 0.0005");
 }
 
+// The 1-ring repair may not turn a tetrahedron at the bounding vertices inside: a vertex's open fan passes for a
+// disk, and that was taken for a mend beside a box corner, a 4-edge hole (box, 1 % noise, 20 % outliers, seed 10,
+// tolerance 0.0005).
+TEST (SphereCoverMesher, NoOpenBorderFromTheOneRingRepair)
+{
+  expectValidWithinTolerance ("box", 0.01, 0.2, 0.0005, 10, "box, 1 % noise, 20 % outliers, seed 10, tolerance 0.0005");
+}
+
 // At 1 % noise the shrink leaves stragglers beside the surface and gaps between its points; a sphere there of a
 // few points fits them whatever they are, and its vertex off the surface made a handle (fandisk, 20 % outliers,
 // seed 1, tolerance 0.0005: Euler 0 with spheres of any size; with at least 6 points a sphere, 2).
