@@ -309,6 +309,7 @@ private:
   std::unordered_map<std::uint64_t, char> border_edges;
   enum TriangleState : char { kSampled, kFill, kRemoved };
   std::vector<char> tri_state;           // per triangle, from classifyUnsampled
+  std::vector<char> kept_for_points;     // per triangle: of a removed region, kept for its points (classifyUnsampled)
   std::vector<int> tri_tet;              // per triangle: the inside tetrahedron, times 4, plus the face
   std::unordered_map<std::uint64_t, std::vector<int>> on_edge;  // triangles on each edge
   std::vector<float> point_distance;     // per point, to the surface
@@ -2006,6 +2007,7 @@ void RestrictedDelaunay::classifyUnsampled ()
     }
   auto needed = [&] (int t) { return served[t][0] && served[t][1] && served[t][2]; };
   tri_state.assign (count, kSampled);
+  kept_for_points.assign (count, 0);
   on_edge.clear ();
   for (std::size_t t = 0; t < count; ++t)
     for (int e = 0; e < 3; ++e)
@@ -2099,7 +2101,10 @@ void RestrictedDelaunay::classifyUnsampled ()
     // 0.32 -> 0.96 (R 0.926 -> 0.791: its sparse background was covered by flaps only). screwdriver.off at
     // 0.002: p99 distance 8.3 -> 0.5 % of the diagonal.
     for (const int t : region)
+    {
       tri_state[t] = !remove ? kFill : needed (t) ? kSampled : kRemoved;
+      kept_for_points[t] = remove && needed (t);
+    }
     if (remove)
       (open ? mesh.open_borders : mesh.holes_over_limit) += 1;
     else if (region.size () >= 2)
@@ -2113,8 +2118,22 @@ void RestrictedDelaunay::openUnsampled ()
 {
   const std::size_t count = tris.size ();
   std::vector<char> removed (count, 0);
+  // Of the faces a removed region keeps for its points, those wider than their corners' spheres reach
+  // (kOversizedFace) go: the faces over an unsampled disk with only its rim's vertices (a small dome's base) are
+  // all served by the rim's points, and the rim's circle is their circumcircle. Until now they were refined as
+  // sampled faces are.
   for (std::size_t t = 0; t < count; ++t)
+  {
     removed[t] = tri_state[t] == kRemoved;
+    if (kept_for_points[t])
+    {
+      const Triangle &tri = tris[t];
+      const Eigen::Vector3d a = dt.position (tri[0]), b = dt.position (tri[1]), c = dt.position (tri[2]);
+      const double circumradius = (b - a).norm () * (c - b).norm () * (a - c).norm () /
+                                  std::max (2.0 * areaNormal (a, b, c).norm (), 1e-300);
+      removed[t] = circumradius > kOversizedFace * std::max ({radius[tri[0]], radius[tri[1]], radius[tri[2]]});
+    }
+  }
 
   // Vertices with more than one fan keep the one of most area; repeated, as removing a fan can split another.
   const int n = dt.vertexCount ();
