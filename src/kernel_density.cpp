@@ -235,10 +235,30 @@ void forEachSelectedRow (const NeighbourTable &table, int threads, Select &&sele
   }
 }
 
+// Whether point u lies amid its neighbours nb[0..count) on plane q: the in-plane offset of their centre from it is
+// below kAmidOffset of their in-plane RMS distance from it.
+bool amidNeighbours (const float *xyz, std::size_t u, const std::uint32_t *nb, int count, const LocalPlane &q)
+{
+  if (count == 0)
+    return false;
+  const Eigen::Map<const Eigen::Vector3f> x (xyz + 3 * u), normal (q.normal);
+  Eigen::Vector3d offset = Eigen::Vector3d::Zero ();
+  double spread = 0.0;
+  for (int j = 0; j < count; ++j)
+  {
+    Eigen::Vector3f d = Eigen::Map<const Eigen::Vector3f> (xyz + 3 * static_cast<std::size_t> (nb[j])) - x;
+    d -= normal.dot (d) * normal;
+    offset += d.cast<double> ();
+    spread += d.squaredNorm ();
+  }
+  return offset.norm () / count < KernelDensity::kAmidOffset * std::sqrt (spread / count);
+}
+
 }  // namespace
 
 std::vector<std::uint8_t> KernelDensity::keep (const std::vector<float> &distinct_densities, double sigma,
-                                              double mean, double threshold_ratio, std::size_t *sparse_kept) const
+                                              double mean, double threshold_ratio, std::size_t *sparse_kept,
+                                              bool amid_band) const
 {
   const double threshold = threshold_ratio * mean;  // xi
   const std::size_t m = multiplicity_.size ();
@@ -257,7 +277,8 @@ std::vector<std::uint8_t> KernelDensity::keep (const std::vector<float> &distinc
   // the surface, goes as in the paper) and which are not isolated (denser than threshold_ratio x their neighbours'
   // mean: an outlier beside a sparse region is sparser than that region's points). Only they and their neighbours
   // need a plane.
-  constexpr std::uint8_t kCandidate = 1, kNeedsPlane = 2;
+  constexpr std::uint8_t kCandidate = 1, kNeedsPlane = 2, kInBand = 4;
+  const double surroundings_limit = amid_band ? kAmidSurroundings : kSparseSurroundings;
   std::vector<std::uint8_t> role (m, 0);
   // On one thread: a candidate marks its neighbours.
   forEachSelectedRow (support_, 1, [&] (std::size_t u) { return !kept[u]; },
@@ -265,11 +286,13 @@ std::vector<std::uint8_t> KernelDensity::keep (const std::vector<float> &distinc
     double around = 0.0;
     for (int j = 0; j < count; ++j)
       around += distinct_densities[nb[j]];
-    const bool sparse_surroundings = around <= kSparseSurroundings * mean * count;
+    const bool sparse_surroundings = around <= surroundings_limit * mean * count;
     const bool isolated = !(distinct_densities[u] * count > threshold_ratio * around);
     if (count == 0 || !sparse_surroundings || isolated)
       return;
     role[u] |= kCandidate | kNeedsPlane;
+    if (around > kSparseSurroundings * mean * count)
+      role[u] |= kInBand;
     for (int j = 0; j < count; ++j)
       role[nb[j]] |= kNeedsPlane;
   });
@@ -296,6 +319,11 @@ std::vector<std::uint8_t> KernelDensity::keep (const std::vector<float> &distinc
 
   forEachSelectedRow (support_, threads_, [&] (std::size_t u) { return (role[u] & kCandidate) != 0; },
                       [&] (std::size_t u, const std::uint32_t *nb, int count) {
+    if ((role[u] & kInBand) && !amidNeighbours (xyz_, u, nb, count, plane[plane_of[u]]))
+    {
+      kept[u] = 0;  // a border's or corner's straggler
+      return;
+    }
     bool on_surface = coherent[plane_of[u]] != 0;
     if (!on_surface)
     {

@@ -257,9 +257,10 @@ TEST (BayesianShrink, BothFiltersTakeTheFarOutliers)
 }
 
 // Issue 11, must-show 1 through both filters: a sphere sampled along a 20x ramp and a box scanned with a 20x
-// density ratio (0.3 % noise, no outliers) keep their sparse parts. Measured, seed 21: removed 1.64 % and 0.89 %,
-// true surface farther than 2 local spacings from the shrunk cloud 0.058 % and 0.146 % (worst 2.6 and 2.7
-// spacings); with the paper's global xi alone 6.6 % and 15.8 % removed, 12 % and 76 % far (worst 11 and 178).
+// density ratio (0.3 % noise, no outliers) keep their sparse parts. Measured, seed 21: removed 1.38 % and 0.86 %
+// (1.64 % and 0.89 % before the first filter's band of KernelDensity::kAmidSurroundings), true surface farther than
+// 2 local spacings from the shrunk cloud 0.036 % and 0.150 % (worst 2.6 and 2.7 spacings); with the paper's global
+// xi alone 6.6 % and 15.8 % removed, 12 % and 76 % far (worst 11 and 178).
 TEST (BayesianShrink, SparselySampledRegionsSurviveBothFilters)
 {
   struct Case

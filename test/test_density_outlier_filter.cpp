@@ -377,9 +377,13 @@ TEST (DensityOutlierFilter, SparselyScannedRegionsSurvive)
         }
       const std::string what =
           std::string (test::shapeName (shape)) + (sampling == test::Sampling::Ramp ? " ramp" : " scan");
-      EXPECT_LE (score (s, o, kept).surface_removed, 0.01) << what;
-      // Measured, seed 7: 1.9-3.0 % of the sparsest fifth (where its density is near xi, at its dense edge: the
-      // sparse points among denser ones go as in the paper); with xi alone about half of it.
+      // On the ramps the noise tails where the density crosses xi stay (KernelDensity::kAmidSurroundings).
+      // Measured, seed 7: sphere ramp 0.57 % (0.78 % before that band), box ramp 0.23 % (0.45 %), sphere scan 0.58 %,
+      // box scan 0.52 %.
+      EXPECT_LE (score (s, o, kept).surface_removed, sampling == test::Sampling::Ramp ? 0.0065 : 0.01) << what;
+      // Measured, seed 7: 0.5-2.3 % of the sparsest fifth (1.9-3.0 % before the band of kAmidSurroundings; where
+      // its density is near xi, at its dense edge: the sparse points among denser ones go as in the paper); with xi
+      // alone about half of it.
       EXPECT_LE (static_cast<double> (sparse_removed) / sparse, 0.05)
           << what << ": " << sparse_removed << " of " << sparse;
       EXPECT_GT (f.getNumberOfSparseSurfacePoints (), 0u) << what;

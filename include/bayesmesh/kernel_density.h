@@ -111,16 +111,30 @@ public:
     * the point lies on it within 3 of its deviations; or, at creases and borders, it lies on the planes of at
     * least a third of its coherent neighbours (and of 3 at least). Last, clumps go however dense they are
     * (kClumpShare): small groups apart from the rest that fill a volume. Sets \a sparse_kept (if given) to the
-    * number of sparse distinct points kept. */
+    * number of sparse distinct points kept. With \a amid_band, a point whose neighbours' mean density is above
+    * kSparseSurroundings but at most kAmidSurroundings x the mean is a candidate too, where it lies amid its
+    * neighbours (kAmidOffset). */
   std::vector<std::uint8_t> keep (const std::vector<float> &distinct_densities, double sigma, double mean,
-                                  double threshold_ratio, std::size_t *sparse_kept = nullptr) const;
+                                  double threshold_ratio, std::size_t *sparse_kept = nullptr,
+                                  bool amid_band = false) const;
 
   /** Where the neighbours' mean density is at most this share of the mean, the sampling there is sparse. A
     * uniformly sampled surface's borders and corners lie above it: at 0.75 their stragglers were kept and the
     * mesher then closed a small open fragment and filled a large hole with coarse triangles (its tests); on a
     * sampling ramp the points at the edge of the sparse part, where the local density is 0.5-0.75 of the mean,
-    * still go by xi (about 2 % of the sparsest fifth). */
+    * went by xi (about 2 % of the sparsest fifth): see kAmidSurroundings. */
   static constexpr double kSparseSurroundings = 0.5;
+
+  /** The band between the sparse and the dense (keep's amid_band, the first filter's): on a sampling ramp the
+    * noise tails where the density crosses xi have neighbours at 0.5-0.75 of the mean, and xi took them as it
+    * keeps their likes in the denser part (the 20x sphere ramp, 0.3 % noise: 785 removed, 529 of them where the
+    * sampling is 0.1-0.3 of the way up). A border's or corner's straggler has its neighbours to one side: the
+    * in-plane offset of their centre from it is at least kAmidOffset of their in-plane RMS distance from it (a
+    * half-disk's: 0.6), and it still goes. Not in the final filter: there the band's points are stragglers the
+    * shrink left (fandisk at tolerance 0.0005: 5 of its 10 matrix runs on seeds 1-5 closed with a handle, against
+    * none). */
+  static constexpr double kAmidSurroundings = 0.75;
+  static constexpr double kAmidOffset = 0.35;
 
   /** A plane of k nearest neighbours is flat when its smallest covariance eigenvalue is below this share of the
     * middle one. Measured over 20,000 draws of 24 points uniform in a ball (what sparse outliers look like): the

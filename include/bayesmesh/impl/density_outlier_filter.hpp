@@ -67,7 +67,7 @@ void bayesmesh::DensityOutlierFilter<PointT>::applyFilter (pcl::Indices &indices
     curve_ = std::move (decision.curve);
     // The paper's xi, except where the sampling itself is sparse (KernelDensity::keep).
     const std::vector<std::uint8_t> kept =
-        density.keep (decision.densities, decision.sigma, mean_density_, ratio_, &sparse_kept_);
+        density.keep (decision.densities, decision.sigma, mean_density_, ratio_, &sparse_kept_, true);
     // Per input point, through its distinct point.
     const auto &to_unique = density.pointToUnique ();
     ds.resize (to_unique.size ());
