@@ -133,6 +133,11 @@ Eigen::Vector3d areaNormal (const Eigen::Vector3d &a, const Eigen::Vector3d &b, 
   return (b - a).cross (c - a);  // twice the area, along the normal
 }
 
+double circumradius (const Eigen::Vector3d &a, const Eigen::Vector3d &b, const Eigen::Vector3d &c)
+{
+  return (b - a).norm () * (c - b).norm () * (a - c).norm () / std::max (2.0 * areaNormal (a, b, c).norm (), 1e-300);
+}
+
 // Evidence that unoriented normals na at a and nb at b (unit direction u from a to b) face the same way: their
 // dot product, where the surface is smooth, plus -(na . u)(nb . u): across a sharp edge, convex or concave,
 // oriented normals lean away from each other along u (one above, one below the segment), and so they do across
@@ -1835,18 +1840,17 @@ std::size_t RestrictedDelaunay::refine ()
   {
     const Triangle &t = tris[f];
     const Eigen::Vector3d a = dt.position (t[0]), b = dt.position (t[1]), c = dt.position (t[2]);
-    const double twice_area = areaNormal (a, b, c).norm ();
-    const double circumradius = (b - a).norm () * (c - b).norm () * (a - c).norm () / std::max (2.0 * twice_area, 1e-300);
+    const double face_circumradius = circumradius (a, b, c);
     if (tri_state[f] == kFill)
     {
       const float local = (scale[t[0]] + scale[t[1]] + scale[t[2]]) / 3.0f;
-      if (local > 0.0f && circumradius > kOversizedFill * local)
+      if (local > 0.0f && face_circumradius > kOversizedFill * local)
       {
         fills.push_back (static_cast<int> (f));
         fill_scales.push_back (local);
       }
     }
-    else if (tri_state[f] == kSampled && circumradius > kOversizedFace * std::max ({radius[t[0]], radius[t[1]], radius[t[2]]}))
+    else if (tri_state[f] == kSampled && face_circumradius > kOversizedFace * std::max ({radius[t[0]], radius[t[1]], radius[t[2]]}))
     {
       sample_index->nearest (((a + b + c) / 3.0).cast<float> (), 1, near);
       if (!near.empty ())
@@ -2128,10 +2132,8 @@ void RestrictedDelaunay::openUnsampled ()
     if (kept_for_points[t])
     {
       const Triangle &tri = tris[t];
-      const Eigen::Vector3d a = dt.position (tri[0]), b = dt.position (tri[1]), c = dt.position (tri[2]);
-      const double circumradius = (b - a).norm () * (c - b).norm () * (a - c).norm () /
-                                  std::max (2.0 * areaNormal (a, b, c).norm (), 1e-300);
-      removed[t] = circumradius > kOversizedFace * std::max ({radius[tri[0]], radius[tri[1]], radius[tri[2]]});
+      removed[t] = circumradius (dt.position (tri[0]), dt.position (tri[1]), dt.position (tri[2])) >
+                   kOversizedFace * std::max ({radius[tri[0]], radius[tri[1]], radius[tri[2]]});
     }
   }
 
