@@ -258,6 +258,11 @@ private:
   void extract ();
   void measure ();
   std::size_t refine ();
+  // Whether face t, of the given circumradius, is wider than its corners' spheres reach (kOversizedFace).
+  bool widerThanItsSpheres (const Triangle &t, double face_circumradius) const
+  {
+    return face_circumradius > kOversizedFace * std::max ({radius[t[0]], radius[t[1]], radius[t[2]]});
+  }
   void classifyUnsampled ();
   void openUnsampled ();
   void sharpen ();
@@ -1850,7 +1855,7 @@ std::size_t RestrictedDelaunay::refine ()
         fill_scales.push_back (local);
       }
     }
-    else if (tri_state[f] == kSampled && face_circumradius > kOversizedFace * std::max ({radius[t[0]], radius[t[1]], radius[t[2]]}))
+    else if (tri_state[f] == kSampled && widerThanItsSpheres (t, face_circumradius))
     {
       sample_index->nearest (((a + b + c) / 3.0).cast<float> (), 1, near);
       if (!near.empty ())
@@ -2106,8 +2111,8 @@ void RestrictedDelaunay::classifyUnsampled ()
     // 0.002: p99 distance 8.3 -> 0.5 % of the diagonal.
     for (const int t : region)
     {
-      tri_state[t] = !remove ? kFill : needed (t) ? kSampled : kRemoved;
       kept_for_points[t] = remove && needed (t);
+      tri_state[t] = !remove ? kFill : kept_for_points[t] ? kSampled : kRemoved;
     }
     if (remove)
       (open ? mesh.open_borders : mesh.holes_over_limit) += 1;
@@ -2124,16 +2129,16 @@ void RestrictedDelaunay::openUnsampled ()
   std::vector<char> removed (count, 0);
   // Of the faces a removed region keeps for its points, those wider than their corners' spheres reach
   // (kOversizedFace) go: the faces over an unsampled disk with only its rim's vertices (a small dome's base) are
-  // all served by the rim's points, and the rim's circle is their circumcircle. Until now they were refined as
-  // sampled faces are.
+  // all served by the rim's points, and the rim's circle is their circumcircle. The refinement rounds before
+  // this treated them as sampled faces.
   for (std::size_t t = 0; t < count; ++t)
   {
     removed[t] = tri_state[t] == kRemoved;
     if (kept_for_points[t])
     {
       const Triangle &tri = tris[t];
-      removed[t] = circumradius (dt.position (tri[0]), dt.position (tri[1]), dt.position (tri[2])) >
-                   kOversizedFace * std::max ({radius[tri[0]], radius[tri[1]], radius[tri[2]]});
+      removed[t] =
+          widerThanItsSpheres (tri, circumradius (dt.position (tri[0]), dt.position (tri[1]), dt.position (tri[2])));
     }
   }
 
