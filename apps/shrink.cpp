@@ -58,9 +58,10 @@ int main (int argc, char **argv)
     pcl::PointCloud<PointWeighted> result;
     shrink.setInputCloud (cloud);
     shrink.process (result);
-    std::printf ("shrink: k %d, %d iterations (%s), last largest move %.3g (%.3g sigma), final filter removed %zu, "
-                 "%zu points, %.3f s\n",
-                 shrink.getNeighboursUsed (), shrink.getIterations (), shrink.hasConverged () ? "converged" : "NOT converged",
+    std::printf ("shrink: k %d, noise %.3g (bayesmesh_mesh -noise), %d iterations (%s), last largest move %.3g "
+                 "(%.3g sigma), final filter removed %zu, %zu points, %.3f s\n",
+                 shrink.getNeighboursUsed (), shrink.getNoiseDeviation () * frame.scale, shrink.getIterations (),
+                 shrink.hasConverged () ? "converged" : "NOT converged",
                  shrink.getLastDisplacement () * frame.scale,
                  shrink.getLastDisplacement () / std::max (shrink.getSigma (), 1e-300),
                  shrink.getRemovedIndices ().size (), result.size (), shrink_time.seconds ());

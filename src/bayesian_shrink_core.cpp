@@ -281,7 +281,7 @@ NoiseMeasure measureNoise (const std::vector<float> &xyz, int k, int threads)
 // the noise is measured again among the support set's neighbours. Measured (RMS, seed 21): plate 15,000 points at 0.2 %
 // noise 1.16 -> 0.44 %, 30,000 points at 0.5 % noise 0.39 -> 0.20 %, 100,000 points at 1 % noise 0.50 -> 0.46 % (128 ->
 // 48 neighbours).
-double neighbourhoodForNoise (const std::vector<float> &xyz, int threads, NoiseMeasure &noise)
+double neighbourhoodForNoise (const std::vector<float> &xyz, int threads, NoiseMeasure &noise, double &sheet)
 {
   Bounds box;
   for (std::size_t i = 0; i + 2 < xyz.size (); i += 3)
@@ -306,6 +306,7 @@ double neighbourhoodForNoise (const std::vector<float> &xyz, int threads, NoiseM
   // Two faces of a thin part within the probe, not one noisy sheet: the noise is measured again among the
   // support set's neighbours, within one face where the sampling resolves it.
   const bool two_faces = noise.kurtosis < kOneSheetKurtosis || noise.bimodality > kTwoSheetBimodality;
+  sheet = noise.deviation;
   if (two_faces)
     noise = measureNoise (xyz, kDefaultSupportSize, threads);
   const double asked = wanted (noise);
@@ -355,12 +356,14 @@ void shrinkPoints (ShrinkState &state, const std::vector<float> &densities, doub
   auto since = [] (Clock::time_point start) { return std::chrono::duration<double> (Clock::now () - start).count (); };
   auto start = Clock::now ();
   state.graph_seconds = state.frames_seconds = state.updates_seconds = 0.0;
-  state.noise_ratio = 0.0;
+  state.noise_ratio = state.noise_deviation = 0.0;
   NoiseMeasure noise;
+  double sheet = 0.0;
   const double wanted = o.neighbours > 0 ? o.neighbours
-                        : m >= 3       ? neighbourhoodForNoise (unique.xyz, o.threads, noise)
+                        : m >= 3       ? neighbourhoodForNoise (unique.xyz, o.threads, noise, sheet)
                                        : kNeighbourSteps[0];
   state.noise_ratio = noise.ratio;
+  state.noise_deviation = sheet;
   // Given, k is the row; from the noise, a neighbourhood over three times the widest step is a thinned subset's.
   const bool thinned = o.neighbours <= 0 && wanted > 3 * kNeighbourSteps[std::size (kNeighbourSteps) - 1];
   const int k = o.neighbours > 0 ? o.neighbours : rowForNeighbourhood (wanted);

@@ -58,6 +58,9 @@ public:
   int getRowNeighbours () const { return row_neighbours_; }
   /** The last run's measured (noise deviation / spacing)^2 (0 when k was set). */
   double getNoiseOverSpacingSquared () const { return noise_ratio_; }
+  /** The last run's measured noise deviation across the surface, in the cloud's units (0 when k was set): what
+    * SphereCoverMesher::setNoiseDeviation takes. */
+  double getNoiseDeviation () const { return noise_deviation_; }
   void setMaxIterations (int iterations) { options_.max_iterations = iterations; }
   int getMaxIterations () const { return options_.max_iterations; }
   /** Iterations at full step length before the cooling (default 4). */
@@ -101,6 +104,7 @@ private:
   int neighbours_used_ = 0;
   int row_neighbours_ = 0;
   double noise_ratio_ = 0.0;
+  double noise_deviation_ = 0.0;
   double last_displacement_ = 0.0;
   bool converged_ = false;
   pcl::Indices removed_;

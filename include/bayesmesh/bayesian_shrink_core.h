@@ -39,6 +39,8 @@ struct ShrinkState
   int neighbours = 0;                           // out: the neighbourhood, in points: k given, or from the noise
   int row_neighbours = 0;                       // out: the graph's rows (less when a thinned subset is drawn from)
   double noise_ratio = 0.0;                     // out: (noise deviation / spacing)^2 measured (0 if k was given)
+  double noise_deviation = 0.0;                 // out: the noisy sheet's deviation across it, both faces of a
+                                                //   thin part within the probe (0 if k was given)
   int iterations = 0;
   double last_displacement = 0.0;               // the largest move of the last iteration
   bool converged = false;

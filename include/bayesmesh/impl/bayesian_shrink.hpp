@@ -39,7 +39,7 @@ void bayesmesh::BayesianShrink<PointInT, PointOutT>::performProcessing (pcl::Poi
   iterations_ = 0;
   neighbours_used_ = 0;
   row_neighbours_ = 0;
-  noise_ratio_ = 0.0;
+  noise_ratio_ = noise_deviation_ = 0.0;
   last_displacement_ = 0.0;
   converged_ = false;
   removed_.clear ();
@@ -105,6 +105,7 @@ void bayesmesh::BayesianShrink<PointInT, PointOutT>::performProcessing (pcl::Poi
   neighbours_used_ = state.neighbours;
   row_neighbours_ = state.row_neighbours;
   noise_ratio_ = state.noise_ratio;
+  noise_deviation_ = state.noise_deviation * frame.scale;
   last_displacement_ = state.last_displacement * frame.scale;
   converged_ = state.converged;
 
