@@ -237,12 +237,13 @@ pcl::PointCloud<PointWeighted>::Ptr loadWeightedCloud (const std::string &path, 
 }
 
 MeshResult meshAndWrite (const pcl::PointCloud<PointWeighted>::ConstPtr &cloud, double tolerance, int max_hole_edges,
-                         const std::string &path, const UnitFrame &frame, int threads)
+                         double noise_deviation, const std::string &path, const UnitFrame &frame, int threads)
 {
   SphereCoverMesher<PointWeighted> mesher;
   mesher.setNumberOfThreads (threads);
   mesher.setErrorTolerance (tolerance);
   mesher.setMaxHoleEdges (max_hole_edges);
+  mesher.setNoiseDeviation (noise_deviation);
   mesher.setInputCloud (cloud);
   pcl::PointCloud<PointWeighted> vertices;
   std::vector<pcl::Vertices> polygons;

@@ -102,7 +102,7 @@ struct MeshResult
   std::size_t spheres = 0, holes_filled = 0, holes_over_limit = 0, open_borders = 0, holes_unfilled = 0;
 };
 MeshResult meshAndWrite (const pcl::PointCloud<PointWeighted>::ConstPtr &cloud, double tolerance, int max_hole_edges,
-                         const std::string &path, const UnitFrame &frame, int threads);
+                         double noise_deviation, const std::string &path, const UnitFrame &frame, int threads);
 
 /** "85 holes filled; open: 2 over -max_hole, 10 open borders, 1 not fillable" */
 std::string describeHoles (std::size_t filled, std::size_t over_limit, std::size_t open_borders, std::size_t unfilled);

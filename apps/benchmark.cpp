@@ -302,6 +302,7 @@ int main (int argc, char **argv)
         SphereCoverMesher<PointWeighted> mesher;
         mesher.setNumberOfThreads (threads);
         mesher.setErrorTolerance (tolerance);
+        mesher.setNoiseDeviation (shrink.getNoiseDeviation ());
         mesher.setInputCloud (shrunk);
         pcl::PointCloud<PointWeighted> vertices;
         std::vector<pcl::Vertices> polygons;

@@ -184,6 +184,7 @@ int main (int argc, char **argv)
             SphereCoverMesher<PointWeighted> mesher;
             mesher.setErrorTolerance (tolerance);
             mesher.setNumberOfThreads (threads);
+            mesher.setNoiseDeviation (shrink.getNoiseDeviation ());
             mesher.setInputCloud (shrunk);
             pcl::PolygonMesh polygons;
             app::Stopwatch watch;

@@ -12,6 +12,7 @@ int main (int argc, char **argv)
   const std::vector<app::Option> options = {
       {"-tolerance", "T", "error tolerance of a sphere, times the bounding-box diagonal", "0.002"},
       {"-max_hole", "H", "fill holes of at most H boundary edges at the default tolerance (H x sqrt (0.002 / T) at T; open borders never)", "200"},
+      {"-noise", "D", "noise deviation of the scan the cloud was shrunk from, in its units (bayesmesh_shrink prints it): tunnels through parts as thin as it stay closed; 0 = unknown", "0"},
       {"-threads", "N", "OpenMP threads (normals and mesher), 0 = all cores", "0"},
   };
   return app::run ([&] {
@@ -30,6 +31,9 @@ int main (int argc, char **argv)
     const double tolerance = args.number ("-tolerance", 0.002);
     if (!(tolerance > 0.0))
       throw std::runtime_error ("-tolerance must be positive");
+    const double noise = args.number ("-noise", 0.0);
+    if (!(noise >= 0.0))
+      throw std::runtime_error ("-noise must be zero or positive");
 
     app::Stopwatch watch;
     UnitFrame frame;
@@ -38,8 +42,8 @@ int main (int argc, char **argv)
     std::printf ("loaded %zu points with normals from %s in %.3f s\n", cloud->size (), in.c_str (), watch.seconds ());
 
     app::Stopwatch mesh_time;
-    const app::MeshResult m = app::meshAndWrite (cloud, tolerance, args.integer ("-max_hole", 200), out, frame,
-                                                 args.integer ("-threads", 0));
+    const app::MeshResult m = app::meshAndWrite (cloud, tolerance, args.integer ("-max_hole", 200), noise / frame.scale,
+                                                 out, frame, args.integer ("-threads", 0));
     const MeshReport &r = m.report;
     std::printf ("mesh: %zu spheres, %zu vertices, %zu triangles, %zu boundary edges, %zu non-manifold edges, "
                  "%zu components, Euler %ld, %zu self-intersecting pairs, %.3f s\n%s\n",

@@ -155,6 +155,7 @@ TriangleMeshData Pipeline::reconstruct (const pcl::PointCloud<pcl::PointXYZ>::Co
   shrink.process (*shrunk_);
   report_.iterations = shrink.getIterations ();
   report_.shrink_neighbours = shrink.getNeighboursUsed ();
+  report_.noise_deviation = shrink.getNoiseDeviation ();
   report_.converged = shrink.hasConverged ();
   report_.last_displacement = shrink.getLastDisplacement ();
   report_.shrunk_points = shrunk_->size ();
@@ -173,6 +174,7 @@ TriangleMeshData Pipeline::reconstruct (const pcl::PointCloud<pcl::PointXYZ>::Co
   mesher.setErrorTolerance (p.tolerance);
   mesher.setMaxHoleEdges (p.max_hole_edges);
   mesher.setNumberOfThreads (p.threads);
+  mesher.setNoiseDeviation (report_.noise_deviation);
   mesher.setInputCloud (shrunk_);
   pcl::PointCloud<PointWeighted> vertices;
   std::vector<pcl::Vertices> polygons;

@@ -15,7 +15,9 @@
 #include <limits>
 #include <numeric>
 #include <queue>
+#include <set>
 #include <unordered_map>
+#include <unordered_set>
 
 namespace bayesmesh {
 
@@ -94,6 +96,9 @@ constexpr float kVoterSlack = 0.5f;
 constexpr float kSureVote = 0.1f;
 // (17): a 1-ring whose normal deviates from its vertex's by more (|n . N| below this) is false.
 constexpr float kMinRingDeviation = 0.8f;
+// A tunnel through the surface opens only where the outside's fronts meet this many noise deviations from every
+// point (keepTopology).
+constexpr double kTunnelNoise = 3.0;
 
 std::uint64_t edgeKey (int a, int b)
 {
@@ -250,6 +255,12 @@ private:
   void label ();
   bool nearRim (int v) const;
   void carve ();
+  void keepTopology ();
+  void restoreAllButPlugs (const std::vector<int> &left);
+  bool ringGrown (int t, int i, int j, const std::vector<char> &marked) const;
+  /** The tetrahedra around DT vertex \a v, each marked in star_mark with its index among them (the caller
+    * clears the marks). */
+  void tetsAround (int v, std::vector<int> &tets) const;
   void star (int v, Star &s) const;
   void ringQuality (int v, const Star &s, float &deviation, float &fairness) const;
   std::vector<int> edgeSectors (int v, int w, std::vector<std::vector<int>> &sectors) const;
@@ -1146,31 +1157,292 @@ void RestrictedDelaunay::carve ()
   }
 }
 
-// The tetrahedra around v, their groups (joined through faces at v when their labels agree) and the surface
-// faces on each edge at v. The surface is a disk around v exactly when there is at most one group of each label
-// and every edge has no or two faces.
-void RestrictedDelaunay::star (int v, Star &s) const
+// The outside, grown again from one tetrahedron of each of its regions, emptiest first (farthest from every
+// point), taking a tetrahedron only where it meets the grown part in a disk of its own faces (a simple
+// tetrahedron): the grown part stays a ball, so its surface gains no handle. Where two fronts meet, the
+// tetrahedron that would join them is taken only in empty space, kTunnelNoise noise deviations from every point
+// (the hole of a ring, the gap between objects, the far side of the hull); nearer, it is a tunnel that the
+// points' planes voted open through a thin part as thick as the noise, and stays inside. Grown emptiest first,
+// the fronts meet at the narrowest point of such a tunnel. Of what the growth leaves, only the plugs of tunnels
+// stay inside (restoreAllButPlugs). Only on a closed surface, and only given the scan's noise.
+void RestrictedDelaunay::keepTopology ()
 {
-  s.tets.clear ();
-  const int first = dt.tetOf (v);
-  s.tets.push_back (first);
-  auto &mark = star_mark;
-  mark[first] = 0;
-  for (std::size_t i = 0; i < s.tets.size (); ++i)
+  const float open_space = static_cast<float> (kTunnelNoise * o.noise_deviation);
+  if (!(open_space > 0.0f))
+    return;  // unknown noise: the votes' topology stands
+  const int m = dt.tetCapacity ();
+  for (int t = 0; t < m; ++t)
+    if (dt.alive (t) && inside[t] && boundingCount (t) > 0)
+      return;  // an open surface (a range scan's): no solid for a tunnel to pass through, and its gaps are real
+  std::vector<char> grown (m, 0), region (m, 0);  // region: 1 the one being grown, 2 grown before
+  std::vector<float> emptiness (m, 0.0f);
+  std::vector<int> vertex_touched (dt.vertexCount (), 0);
+  std::priority_queue<std::pair<float, int>> frontier;
+  std::vector<int> left;
+  auto add = [&] (int t) {
+    grown[t] = 1;
+    for (const int v : dt.tet (t))
+      ++vertex_touched[v];
+    for (const int u : dt.neighbours (t))
+      if (u >= 0 && region[u] == 1 && !grown[u])
+        frontier.push ({emptiness[u], u});
+  };
+  // Simple: the grown part meets it in one, two or three of its faces and in nothing else (the corner off a
+  // single face, or the edge off two, untouched).
+  auto simple = [&] (int t) {
+    const auto &q = dt.tet (t);
+    const auto &nb = dt.neighbours (t);
+    int shared[4], count = 0;
+    for (int i = 0; i < 4; ++i)
+      if (nb[i] >= 0 && grown[nb[i]])
+        shared[count++] = i;
+    if (count == 3)
+      return true;
+    if (count == 1)
+      return vertex_touched[q[shared[0]]] == 0;
+    if (count == 2)  // around the edge between the corners off the shared faces, no grown tetrahedron
+      return !ringGrown (t, shared[0], shared[1], grown);
+    return false;
+  };
+  for (int seed = 0; seed < m; ++seed)
   {
-    const int t = s.tets[i];
+    if (!dt.alive (seed) || inside[seed] || region[seed])
+      continue;
+    std::vector<int> members{seed};
+    region[seed] = 1;
+    for (std::size_t i = 0; i < members.size (); ++i)
+      for (const int u : dt.neighbours (members[i]))
+        if (u >= 0 && dt.alive (u) && !inside[u] && !region[u])
+        {
+          region[u] = 1;
+          members.push_back (u);
+        }
+    // The distance from the centroid to the nearest point; at the bounding vertices, far out, unbounded.
+#pragma omp parallel for schedule(static) num_threads(threadCount (o.threads))
+    for (std::size_t i = 0; i < members.size (); ++i)
+    {
+      const int t = members[i];
+      if (boundingCount (t) > 0)
+      {
+        emptiness[t] = std::numeric_limits<float>::max ();
+        continue;
+      }
+      Eigen::Vector3d centroid = Eigen::Vector3d::Zero ();
+      for (const int v : dt.tet (t))
+        centroid += dt.position (v);
+      const Eigen::Vector3f c = (centroid / 4.0).cast<float> ();
+      thread_local std::vector<int> near;
+      sample_index->nearest (c, 1, near);
+      emptiness[t] = near.empty () ? std::numeric_limits<float>::max () : (points[near[0]] - c).norm ();
+    }
+    int start = members[0];
+    for (const int t : members)
+      if (emptiness[t] > emptiness[start])
+        start = t;
+    add (start);
+    while (!frontier.empty ())
+    {
+      const int t = frontier.top ().second;
+      frontier.pop ();
+      if (!grown[t] && (simple (t) || emptiness[t] >= open_space))
+        add (t);
+    }
+    for (const int t : members)
+    {
+      region[t] = 2;
+      if (!grown[t])
+      {
+        inside[t] = 1;
+        left.push_back (t);
+      }
+    }
+  }
+  std::sort (left.begin (), left.end ());
+  restoreAllButPlugs (left);
+}
+
+// Whether a marked tetrahedron other than t has the edge of t between its corners i and j: the ring of
+// tetrahedra around that edge, walked both ways from t through the faces that hold it.
+bool RestrictedDelaunay::ringGrown (int t, int i, int j, const std::vector<char> &marked) const
+{
+  const int a = dt.tet (t)[i], b = dt.tet (t)[j];
+  for (int side = 0; side < 2; ++side)
+  {
+    int previous = -1, current = t;
+    for (;;)
+    {
+      // Of current's two faces with a and b, the one not back towards previous (leaving t: the first on side
+      // 0, the second on side 1).
+      const auto &q = dt.tet (current);
+      int next = -1, faces_seen = 0;
+      for (int f = 0; f < 4; ++f)
+      {
+        if (q[f] == a || q[f] == b)
+          continue;
+        const int u = dt.neighbours (current)[f];
+        if (previous < 0 ? faces_seen++ == side : u != previous)
+        {
+          next = u;
+          break;
+        }
+      }
+      if (next == t)
+        return false;  // round the whole ring
+      if (next < 0)
+        break;  // the hull: the other way round from t
+      if (marked[next])
+        return true;
+      previous = current;
+      current = next;
+    }
+  }
+  return false;
+}
+
+// The tetrahedra keepTopology left inside, by groups joined through faces: a group that plugs a tunnel stays; one
+// that joins two parts of the solid across the outside (where the fronts met around a part: a bridge, a handle
+// of its own) or changes nothing goes back outside. The surface's Euler characteristic decides, taken over the
+// faces, edges and vertices at the group's corners with the group inside and outside: outside, a plug's is 2
+// lower (a tunnel), a bridge's 2 higher.
+void RestrictedDelaunay::restoreAllButPlugs (const std::vector<int> &left)
+{
+  const int m = dt.tetCapacity ();
+  std::vector<int> group_of (m, -1), stamp (m, -1);
+  std::vector<int> vertex_stamp (dt.vertexCount (), -1);
+  std::vector<int> members, corners, around, star_tets, plugs;
+  bool tunnel_found = false;
+  auto faceKey = [] (int a, int b, int c) {
+    if (a > b) std::swap (a, b);
+    if (b > c) std::swap (b, c);
+    if (a > b) std::swap (a, b);
+    return std::array<int, 3>{a, b, c};
+  };
+  for (const int seed : left)
+  {
+    if (group_of[seed] >= 0)
+      continue;
+    members.assign (1, seed);
+    group_of[seed] = seed;
+    for (std::size_t i = 0; i < members.size (); ++i)
+      for (const int u : dt.neighbours (members[i]))
+        if (u >= 0 && inside[u] && group_of[u] < 0 && std::binary_search (left.begin (), left.end (), u))
+        {
+          group_of[u] = seed;
+          members.push_back (u);
+        }
+    corners.clear ();
+    for (const int t : members)
+      for (const int v : dt.tet (t))
+        if (real (v) && vertex_stamp[v] != seed)
+        {
+          vertex_stamp[v] = seed;
+          corners.push_back (v);
+        }
+    around.clear ();
+    for (const int v : corners)
+    {
+      tetsAround (v, star_tets);
+      for (const int t : star_tets)
+      {
+        star_mark[t] = -1;
+        if (stamp[t] != seed)
+        {
+          stamp[t] = seed;
+          around.push_back (t);
+        }
+      }
+    }
+    // The surface's faces, edges and vertices at the corners, with the group inside (as now) and outside.
+    auto euler = [&] (bool group_inside) {
+      auto label = [&] (int t) { return t < 0 ? false : (group_of[t] == seed ? group_inside : inside[t] != 0); };
+      std::unordered_set<std::uint64_t> edges;
+      std::set<std::array<int, 3>> faces;
+      std::unordered_set<int> vertices;
+      for (const int t : around)
+        for (int f = 0; f < 4; ++f)
+        {
+          const auto &q = dt.tet (t);
+          int c[3], k = 0;
+          for (int j = 0; j < 4; ++j)
+            if (j != f)
+              c[k++] = q[j];
+          if (!real (c[0]) || !real (c[1]) || !real (c[2]))
+            continue;
+          if (vertex_stamp[c[0]] != seed && vertex_stamp[c[1]] != seed && vertex_stamp[c[2]] != seed)
+            continue;
+          if (label (t) == label (dt.neighbours (t)[f]))
+            continue;
+          faces.insert (faceKey (c[0], c[1], c[2]));
+          for (int j = 0; j < 3; ++j)
+          {
+            const int a = c[j], b = c[(j + 1) % 3];
+            if (vertex_stamp[a] == seed || vertex_stamp[b] == seed)
+              edges.insert (edgeKey (a, b));
+            if (vertex_stamp[a] == seed)
+              vertices.insert (a);
+          }
+        }
+      return static_cast<long> (vertices.size ()) - static_cast<long> (edges.size ()) +
+             static_cast<long> (faces.size ());
+    };
+    // Outside, the group must join the outside, not make a bubble within the solid.
+    bool joins = false;
+    for (const int t : members)
+      for (const int u : dt.neighbours (t))
+        joins = joins || (u >= 0 && !inside[u]);
+    const long change = euler (false) - euler (true);
+    if (joins && change >= 0)
+      for (const int t : members)
+        inside[t] = 0;
+    else if (joins)
+    {
+      plugs.push_back (seed);
+      tunnel_found = tunnel_found || change <= -2;
+    }
+  }
+  // A group whose surface would only touch itself (a pinch, -1) plugs a tunnel only where the votes opened whole
+  // ones (-2) too: a part as thin as the noise. Elsewhere the pinch is the 1-ring repair's, as without the noise.
+  if (!tunnel_found)
+  {
+    std::vector<char> plug (m, 0);
+    for (const int g : plugs)
+      plug[g] = 1;
+    for (const int t : left)
+      if (plug[group_of[t]])
+        inside[t] = 0;
+  }
+}
+
+void RestrictedDelaunay::tetsAround (int v, std::vector<int> &tets) const
+{
+  tets.clear ();
+  const int first = dt.tetOf (v);
+  tets.push_back (first);
+  star_mark[first] = 0;
+  for (std::size_t i = 0; i < tets.size (); ++i)
+  {
+    const int t = tets[i];
     for (int f = 0; f < 4; ++f)
     {
       if (dt.tet (t)[f] == v)
         continue;
       const int u = dt.neighbours (t)[f];
-      if (u >= 0 && mark[u] < 0)
+      if (u >= 0 && star_mark[u] < 0)
       {
-        mark[u] = static_cast<int> (s.tets.size ());
-        s.tets.push_back (u);
+        star_mark[u] = static_cast<int> (tets.size ());
+        tets.push_back (u);
       }
     }
   }
+}
+
+// The tetrahedra around v, their groups (joined through faces at v when their labels agree) and the surface
+// faces on each edge at v. The surface is a disk around v exactly when there is at most one group of each label
+// and every edge has no or two faces.
+void RestrictedDelaunay::star (int v, Star &s) const
+{
+  tetsAround (v, s.tets);
+  auto &mark = star_mark;
   // Groups by union-find over the faces at v.
   const int k = static_cast<int> (s.tets.size ());
   std::vector<int> parent (k);
@@ -2495,6 +2767,7 @@ void RestrictedDelaunay::run ()
     label ();
     lap (t.label);
     carve ();
+    keepTopology ();
     makeManifold ();
     dropSmallComponents ();
     extract ();

@@ -125,6 +125,12 @@ TEST_F (Apps, BadInputsGiveOneLineErrorsAndNoOutput)
       EXPECT_NE (r.output.find ("error:"), std::string::npos) << a.name << " " << in;
       EXPECT_FALSE (fs::exists (path (a.output))) << a.name << " " << in;
     }
+  // A negative noise deviation for the mesher is refused before any work.
+  const Result noise = run ("bayesmesh_mesh", write ("four.xyz", "0 0 0\n1 0 0\n0 1 0\n0 0 1\n") + " " +
+                                                  path ("out.ply") + " -noise -1");
+  EXPECT_EQ (noise.code, 1) << noise.output;
+  EXPECT_NE (noise.output.find ("error: -noise must be zero or positive"), std::string::npos) << noise.output;
+  EXPECT_FALSE (fs::exists (path ("out.ply")));
 }
 
 TEST_F (Apps, UnwritableOutputIsReportedBeforeWork)

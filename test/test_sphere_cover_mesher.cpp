@@ -29,10 +29,20 @@ namespace {
 
 using Cloud = pcl::PointCloud<pcl::PointXYZ>;
 
-pcl::PointCloud<PointWeighted>::Ptr shrunk (const Cloud::ConstPtr &cloud)
+// The shrunk cloud and the noise the shrink measured on its input, as the pipeline gives them to the mesher.
+struct Shrunk
+{
+  pcl::PointCloud<PointWeighted>::Ptr cloud;
+  double noise = 0.0;
+};
+
+Shrunk shrunk (const Cloud::ConstPtr &cloud)
 {
   BayesianShrink<pcl::PointXYZ> shrink;
-  return std::make_shared<pcl::PointCloud<PointWeighted>> (test::filterAndShrink (cloud, shrink));
+  Shrunk s;
+  s.cloud = std::make_shared<pcl::PointCloud<PointWeighted>> (test::filterAndShrink (cloud, shrink));
+  s.noise = shrink.getNoiseDeviation ();
+  return s;
 }
 
 struct Mesh
@@ -42,10 +52,11 @@ struct Mesh
   MeshReport report;
 };
 
-Mesh mesh (const pcl::PointCloud<PointWeighted>::ConstPtr &cloud, double tolerance = 0.002)
+Mesh mesh (const pcl::PointCloud<PointWeighted>::ConstPtr &cloud, double tolerance = 0.002, double noise = 0.0)
 {
   SphereCoverMesher<PointWeighted> mesher;
   mesher.setErrorTolerance (tolerance);
+  mesher.setNoiseDeviation (noise);
   mesher.setInputCloud (cloud);
   pcl::PolygonMesh polygon_mesh;
   mesher.reconstruct (polygon_mesh);
@@ -60,6 +71,11 @@ Mesh mesh (const pcl::PointCloud<PointWeighted>::ConstPtr &cloud, double toleran
                             static_cast<int> (poly.vertices[2])});
   m.report = checkMesh (m.vertices, m.triangles);
   return m;
+}
+
+Mesh mesh (const Shrunk &s, double tolerance = 0.002)
+{
+  return mesh (s.cloud, tolerance, s.noise);
 }
 
 test::SampledCloud sample (Shape shape, std::size_t n = 100000, std::uint64_t seed = 3)
@@ -282,7 +298,7 @@ TEST (SphereCoverMesher, DegenerateInputs)
   EXPECT_NO_THROW (mesh (three));
 
   // NaN points and NaN normals are skipped.
-  auto cloud = std::make_shared<pcl::PointCloud<PointWeighted>> (*shrunk (sample (Shape::Sphere, 30000).cloud));
+  auto cloud = std::make_shared<pcl::PointCloud<PointWeighted>> (*shrunk (sample (Shape::Sphere, 30000).cloud).cloud);
   (*cloud)[0].x = std::numeric_limits<float>::quiet_NaN ();
   (*cloud)[1].normal_x = std::numeric_limits<float>::quiet_NaN ();
   cloud->is_dense = false;
@@ -353,7 +369,7 @@ TEST (SphereCoverMesher, SingleRangeScanMeshStaysOnItsPoints)
   const Mesh m = mesh (points);
   std::vector<float> targets;
   Eigen::AlignedBox3f box;
-  for (const auto &p : *points)
+  for (const auto &p : *points.cloud)
   {
     targets.insert (targets.end (), {p.x, p.y, p.z});
     box.extend (p.getVector3fMap ());
@@ -461,7 +477,7 @@ MatrixRun runMatrixShape (const test::MatrixShape &shape, double noise, double o
   const auto cloud = shrunk (shape.sample (o).cloud);
   MatrixRun run;
   std::vector<double> d;
-  for (const auto &p : *cloud)
+  for (const auto &p : *cloud.cloud)
     d.push_back (shape.truth->distance (p.getVector3fMap ().cast<double> ()) / shape.truth->diagonal ());
   std::sort (d.begin (), d.end ());
   run.shrunk_p99 = d[(d.size () - 1) * 99 / 100];
@@ -563,6 +579,16 @@ TEST (SphereCoverMesher, NoOpenBorderFromTheOneRingRepair)
 TEST (SphereCoverMesher, NoHandlesFromSpheresOfAFewStragglers)
 {
   expectValidWithinTolerance ("fandisk", 0.01, 0.2, 0.0005, 1, "fandisk, 1 % noise, 20 % outliers, tolerance 0.0005");
+}
+
+// A solid as thin as the noise: the plate's faces 3 % of the diagonal apart at 1 % noise (20 % outliers) blur into
+// one sheet, and the points' planes voted tunnels open through it (Euler -84 at tolerance 0.002). Grown from the
+// empty space in, the outside opens a tunnel only 3 noise deviations from every point: closed, no handle. The
+// torus at the same noise keeps its hole at the coarsest tolerance (its spheres widest against it).
+TEST (SphereCoverMesher, NoTunnelsThroughAPartAsThinAsTheNoise)
+{
+  expectValidWithinTolerance ("plate", 0.01, 0.2, 0.002, 1, "plate, 1 % noise, 20 % outliers, tolerance 0.002");
+  expectValidWithinTolerance ("torus", 0.01, 0.2, 0.005, 1, "torus, 1 % noise, 20 % outliers, tolerance 0.005");
 }
 
 TEST (SphereCoverMesher, CreasePassKeepsTheTolerance)

@@ -36,6 +36,7 @@ struct PipelineReport
   double sigma = 0.0;                  // the first filter's window width
   int iterations = 0;                  // of the shrink
   int shrink_neighbours = 0;           // k of its graph (given, or from the measured noise)
+  double noise_deviation = 0.0;        // the input's noise across the surface as the shrink measured it (0: k given)
   bool converged = false;
   double last_displacement = 0.0;      // the shrink's last largest move
   std::size_t spheres = 0, holes_filled = 0;

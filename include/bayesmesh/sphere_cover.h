@@ -99,6 +99,8 @@ struct CoverMeshOptions
   bool sharpen_creases = true;       // sharpenCreases (mesh_sharpening.h) at the end
   double min_open_fragment = 0.05;   // open components below this share of the largest one's area are dropped
   int refinement_rounds = 4;         // of adding vertices where points lie far from the mesh
+  double noise_deviation = 0.0;      // of the scan the points were shrunk from (0: unknown): tunnels through the
+                                     // surface narrower than kTunnelNoise of it are noise (keepTopology)
   int threads = 0;                   // 0: OpenMP's default
 };
 
@@ -138,7 +140,11 @@ struct CoverMesh
   * surface as its circumcentre (its dual Voronoi vertex) lies behind or in front of its vertices' tangent planes.
   * The mesh is the boundary between inside and outside tetrahedra: closed, consistently oriented and free of
   * self-intersections because its faces are Delaunay faces, i.e. the restricted Delaunay triangulation of the
-  * vertices. Where that boundary is not a
+  * vertices. Given the scan's noise (noise_deviation), a closed surface keeps the topology of the space around
+  * it: the outside is grown again from the far space in, a tetrahedron at a time and only where that changes
+  * no topology, except farther than 3 noise deviations from every point (a ring's hole, the gap between
+  * objects), so that a tunnel the votes open through a part as thin as the noise stays closed. Where that
+  * boundary is not a
   * manifold (an edge with four faces, a vertex whose faces make two fans) the labels of the cheapest
   * tetrahedra around the vertex change, the 1-rings of (16)-(18) deciding among the candidates (normal
   * deviation D >= 0.8, then fairness). Where shrunk points lie farther than the tolerance allows from the mesh

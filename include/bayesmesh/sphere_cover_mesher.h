@@ -41,6 +41,12 @@ public:
   void setMinOpenFragment (double fraction) { mesh_.min_open_fragment = fraction; }
   double getMinOpenFragment () const { return mesh_.min_open_fragment; }
 
+  /** The noise deviation of the scan the cloud was shrunk from, in its units (BayesianShrink::getNoiseDeviation;
+    * default 0: unknown). A thin part then keeps its topology: a tunnel through it that the points' planes open
+    * where no empty space of three deviations (and of the spheres' reach) is, is noise, not a hole. */
+  void setNoiseDeviation (double deviation) { mesh_.noise_deviation = deviation; }
+  double getNoiseDeviation () const { return mesh_.noise_deviation; }
+
   /** Threads of the mesher's parallel parts (0, the default: OpenMP's choice). */
   void setNumberOfThreads (int threads) { mesh_.threads = cover_.threads = threads; }
 

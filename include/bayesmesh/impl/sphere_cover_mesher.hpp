@@ -51,7 +51,9 @@ bayesmesh::CoverMesh bayesmesh::SphereCoverMesher<PointNT>::build ()
   timings_.spheres = seconds (start);
   spheres_ = spheres.size ();
   tolerance_used_ = detail::diagonalFraction (cover.tolerance (), cover.diagonal ());
-  CoverMesh mesh = meshSphereCover (cover, spheres, mesh_);
+  CoverMeshOptions in_frame = mesh_;
+  in_frame.noise_deviation = mesh_.noise_deviation / frame.scale;
+  CoverMesh mesh = meshSphereCover (cover, spheres, in_frame);
   if (!frame.isIdentity ())
     for (auto &v : mesh.vertices)
       v = frame.fromUnitFloat (v);
