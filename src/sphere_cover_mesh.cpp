@@ -254,6 +254,7 @@ private:
   bool fillVertex (int triangle, Eigen::Vector3f &vertex) const;
   void label ();
   bool nearRim (int v) const;
+  std::vector<int> outsideRegion (int seed, std::vector<char> &marked) const;
   void carve ();
   void keepTopology ();
   void restoreAllButPlugs (const std::vector<int> &left);
@@ -1066,6 +1067,22 @@ bool RestrictedDelaunay::nearRim (int v) const
   return gap > kRimGap;
 }
 
+// The outside tetrahedra joined to outside tetrahedron seed through faces, seed first, each marked 1 in
+// \a marked (those marked already are not entered).
+std::vector<int> RestrictedDelaunay::outsideRegion (int seed, std::vector<char> &marked) const
+{
+  std::vector<int> members{seed};
+  marked[seed] = 1;
+  for (std::size_t i = 0; i < members.size (); ++i)
+    for (const int u : dt.neighbours (members[i]))
+      if (u >= 0 && !marked[u] && !inside[u])
+      {
+        marked[u] = 1;
+        members.push_back (u);
+      }
+  return members;
+}
+
 // Outside tetrahedra that the outside (those at the bounding vertices) cannot reach are pockets within the
 // solid: inside. And the inside reaches the bounding vertices only where the surface is open (behind a single
 // range scan, a whole side of them): a few inside tetrahedra there, joined to no others at the bounding
@@ -1132,15 +1149,7 @@ void RestrictedDelaunay::carve ()
   {
     if (!dt.alive (seed) || inside[seed] || reached[seed])
       continue;
-    std::vector<int> members{seed};
-    reached[seed] = 1;
-    for (std::size_t i = 0; i < members.size (); ++i)
-      for (const int u : dt.neighbours (members[i]))
-        if (u >= 0 && !reached[u] && !inside[u])
-        {
-          reached[u] = 1;
-          members.push_back (u);
-        }
+    const std::vector<int> members = outsideRegion (seed, reached);
     std::size_t in_cavity = 0, probes = 0;
     const std::size_t stride = std::max<std::size_t> (1, members.size () / kWindingProbes);
     for (std::size_t i = 0; any_cavity && i < members.size (); i += stride, ++probes)
@@ -1208,15 +1217,7 @@ void RestrictedDelaunay::keepTopology ()
   {
     if (!dt.alive (seed) || inside[seed] || region[seed])
       continue;
-    std::vector<int> members{seed};
-    region[seed] = 1;
-    for (std::size_t i = 0; i < members.size (); ++i)
-      for (const int u : dt.neighbours (members[i]))
-        if (u >= 0 && dt.alive (u) && !inside[u] && !region[u])
-        {
-          region[u] = 1;
-          members.push_back (u);
-        }
+    const std::vector<int> members = outsideRegion (seed, region);
     // The distance from the centroid to the nearest point; at the bounding vertices, far out, unbounded.
 #pragma omp parallel for schedule(static) num_threads(threadCount (o.threads))
     for (std::size_t i = 0; i < members.size (); ++i)
