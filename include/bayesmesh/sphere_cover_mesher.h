@@ -42,8 +42,9 @@ public:
   double getMinOpenFragment () const { return mesh_.min_open_fragment; }
 
   /** The noise deviation of the scan the cloud was shrunk from, in its units (BayesianShrink::getNoiseDeviation;
-    * default 0: unknown). A thin part then keeps its topology: a tunnel through it that the points' planes open
-    * where no empty space of three deviations (and of the spheres' reach) is, is noise, not a hole. */
+    * default 0: unknown). A closed surface then keeps the topology of the space around it: a tunnel that the
+    * points' planes open through a part as thin as the noise, nowhere three deviations from every point, is noise,
+    * not a hole, and stays closed. Open surfaces (a range scan's) are meshed as without it. */
   void setNoiseDeviation (double deviation) { mesh_.noise_deviation = deviation; }
   double getNoiseDeviation () const { return mesh_.noise_deviation; }
 
