@@ -1258,7 +1258,7 @@ void RestrictedDelaunay::keepTopology ()
       }
     }
   }
-  std::sort (left.begin (), left.end ());
+  std::sort (left.begin (), left.end ());  // the groups decided in tetrahedron order
   restoreAllButPlugs (left);
 }
 
@@ -1310,6 +1310,9 @@ void RestrictedDelaunay::restoreAllButPlugs (const std::vector<int> &left)
   const int m = dt.tetCapacity ();
   std::vector<int> group_of (m, -1), stamp (m, -1);
   std::vector<int> vertex_stamp (dt.vertexCount (), -1);
+  std::vector<char> is_left (m, 0);
+  for (const int t : left)
+    is_left[t] = 1;
   std::vector<int> members, corners, around, star_tets, plugs;
   bool tunnel_found = false;
   auto faceKey = [] (int a, int b, int c) {
@@ -1326,7 +1329,7 @@ void RestrictedDelaunay::restoreAllButPlugs (const std::vector<int> &left)
     group_of[seed] = seed;
     for (std::size_t i = 0; i < members.size (); ++i)
       for (const int u : dt.neighbours (members[i]))
-        if (u >= 0 && inside[u] && group_of[u] < 0 && std::binary_search (left.begin (), left.end (), u))
+        if (u >= 0 && is_left[u] && group_of[u] < 0)
         {
           group_of[u] = seed;
           members.push_back (u);

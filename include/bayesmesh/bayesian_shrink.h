@@ -58,8 +58,9 @@ public:
   int getRowNeighbours () const { return row_neighbours_; }
   /** The last run's measured (noise deviation / spacing)^2 (0 when k was set). */
   double getNoiseOverSpacingSquared () const { return noise_ratio_; }
-  /** The last run's measured noise deviation across the surface, in the cloud's units (0 when k was set): what
-    * SphereCoverMesher::setNoiseDeviation takes. */
+  /** The last run's noisy sheet, its deviation across the surface as the noise measure saw it (both faces of a
+    * thin part within its probe), in the cloud's units (0 when k was set): what SphereCoverMesher::setNoiseDeviation
+    * takes. */
   double getNoiseDeviation () const { return noise_deviation_; }
   void setMaxIterations (int iterations) { options_.max_iterations = iterations; }
   int getMaxIterations () const { return options_.max_iterations; }
