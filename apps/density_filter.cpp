@@ -52,8 +52,12 @@ int main (int argc, char **argv)
     const double seconds = filter_time.seconds ();
     std::printf ("sigma %.6g (entropy minimum %.6g), mean density %.4g, threshold %.4g\n", filter.getSigma () * frame.scale,
                  filter.getEntropyOptimalSigma () * frame.scale, filter.getMeanDensity (), filter.getThreshold ());
-    std::printf ("kept %zu, removed %zu of %zu points in %.3f s\n", cloud->size () - filter.getRemovedIndices ()->size (),
-                 filter.getRemovedIndices ()->size (), cloud->size (), seconds);
+    // In negative mode the output is what the filter removes, and the removed indices what it keeps (with the
+    // non-finite points, which neither mode writes).
+    const std::size_t non_finite = filter.getNumberOfNonFinite ();
+    const std::size_t removed = filter.getNegative () ? result.size () + non_finite : filter.getRemovedIndices ()->size ();
+    std::printf ("kept %zu, removed %zu of %zu points (%zu not finite) in %.3f s\n", cloud->size () - removed, removed,
+                 cloud->size (), non_finite, seconds);
     std::printf ("kept below the threshold, where the sampling itself is sparse and on a coherent surface: %zu distinct "
                  "points\n", filter.getNumberOfSparseSurfacePoints ());
     if (result.empty ())

@@ -180,6 +180,31 @@ TEST_F (Apps, RunOnAGridAndOnDegenerateClouds)
     }
 }
 
+TEST_F (Apps, DensityFilterCountsAreTheSameInNegativeMode)
+{
+  // The grid with a few far points: -negative 1 writes the removed points, and its message counts the same kept
+  // and removed points as the positive run (it once printed the two counts swapped).
+  std::string text;
+  for (int i = 0; i < 60; ++i)
+    for (int j = 0; j < 60; ++j)
+      text += std::to_string (i * 0.01) + " " + std::to_string (j * 0.01) + " 0\n";
+  for (int i = 0; i < 12; ++i)
+    text += std::to_string (0.05 * i) + " 0.3 " + std::to_string (0.2 + 0.03 * i) + "\n";
+  const std::string in = write ("in.xyz", text);
+  const Result kept = run ("bayesmesh_density_filter", in + " " + path ("kept.pcd"));
+  const Result removed = run ("bayesmesh_density_filter", in + " " + path ("removed.pcd") + " -negative 1");
+  ASSERT_EQ (kept.code, 0) << kept.output;
+  ASSERT_EQ (removed.code, 0) << removed.output;
+  const std::size_t kept_points = bayesmesh::loadPoints (path ("kept.pcd"))->size (),
+                    removed_points = bayesmesh::loadPoints (path ("removed.pcd"))->size ();
+  EXPECT_EQ (kept_points + removed_points, 3612u);
+  EXPECT_GE (removed_points, 12u);  // the far points at least
+  const std::string counts =
+      "kept " + std::to_string (kept_points) + ", removed " + std::to_string (removed_points) + " of 3612 points";
+  EXPECT_NE (kept.output.find (counts), std::string::npos) << kept.output;
+  EXPECT_NE (removed.output.find (counts), std::string::npos) << removed.output;
+}
+
 TEST_F (Apps, ReconstructSavesStagesAndReadsConf)
 {
   // Two halves of the grid, the second stored shifted by +1 in x and brought back by its .conf line
