@@ -99,6 +99,8 @@ constexpr float kMinRingDeviation = 0.8f;
 // A tunnel through the surface opens only where the outside's fronts meet this many noise deviations from every
 // point (keepTopology).
 constexpr double kTunnelNoise = 3.0;
+// Rounds of filling the pockets makeManifold opened and settling the stars around them again.
+constexpr int kPocketPasses = 3;
 
 std::uint64_t edgeKey (int a, int b)
 {
@@ -257,6 +259,8 @@ private:
   std::vector<int> outsideRegion (int seed, std::vector<char> &marked) const;
   void carve ();
   void keepTopology ();
+  void makeManifoldOpeningNoPocket ();
+  std::vector<std::vector<int>> pockets () const;
   void restoreAllButPlugs (const std::vector<int> &left);
   bool ringGrown (int t, int i, int j, const std::vector<char> &marked) const;
   /** The tetrahedra around DT vertex \a v, each marked in star_mark with its index among them (the caller
@@ -1090,7 +1094,6 @@ std::vector<int> RestrictedDelaunay::outsideRegion (int seed, std::vector<char> 
 void RestrictedDelaunay::carve ()
 {
   const int m = dt.tetCapacity ();
-  std::vector<int> stack;
   {
     std::vector<int> group (m, -1);
     for (int seed = 0; seed < m; ++seed)
@@ -1122,34 +1125,13 @@ void RestrictedDelaunay::carve ()
           inside[t] = 0;
     }
   }
-  std::vector<char> reached (m, 0);
-  for (int t = 0; t < m; ++t)
-    if (dt.alive (t) && !inside[t] && boundingCount (t) > 0)
-    {
-      reached[t] = 1;
-      stack.push_back (t);
-    }
-  while (!stack.empty ())
-  {
-    const int t = stack.back ();
-    stack.pop_back ();
-    for (const int u : dt.neighbours (t))
-      if (u >= 0 && !reached[u] && !inside[u])
-      {
-        reached[u] = 1;
-        stack.push_back (u);
-      }
-  }
   // Outside regions that the outside does not reach are wrong votes within the solid, unless they lie within a
   // cavity (turnCavities): enclosed by an even number of closed surfaces, two at least. (Before: unless a
   // cavity's wall was what most of their tetrahedra lay nearest to; in a hollow ball holding a smaller ball the
   // cavity's tetrahedra lie nearer the small ball about as often, and the vote filled the cavity on 4 of 5
   // samples whose points differed by their rounding to 6 decimals.)
-  for (int seed = 0; seed < m; ++seed)
+  for (const std::vector<int> &members : pockets ())
   {
-    if (!dt.alive (seed) || inside[seed] || reached[seed])
-      continue;
-    const std::vector<int> members = outsideRegion (seed, reached);
     std::size_t in_cavity = 0, probes = 0;
     const std::size_t stride = std::max<std::size_t> (1, members.size () / kWindingProbes);
     for (std::size_t i = 0; any_cavity && i < members.size (); i += stride, ++probes)
@@ -1163,6 +1145,50 @@ void RestrictedDelaunay::carve ()
     if (2 * in_cavity <= probes)
       for (const int t : members)
         inside[t] = 1;
+  }
+}
+
+// The pockets: the outside regions that do not reach the bounding vertices, each from its lowest tetrahedron.
+std::vector<std::vector<int>> RestrictedDelaunay::pockets () const
+{
+  const int m = dt.tetCapacity ();
+  std::vector<std::vector<int>> out;
+  std::vector<char> marked (m, 0);
+  for (int t = 0; t < m; ++t)
+    if (dt.alive (t) && !inside[t] && !marked[t])
+    {
+      std::vector<int> members = outsideRegion (t, marked);
+      if (std::none_of (members.begin (), members.end (), [&] (int u) { return boundingCount (u) > 0; }))
+        out.push_back (std::move (members));
+    }
+  return out;
+}
+
+// makeManifold settles each vertex's star by flipping groups of tetrahedra around it; a group that the solid
+// encloses, flipped outside, is a bubble no vote asked for (measured: the plate at 1 % noise, 20 % outliers,
+// tolerance 0.005, seed 1: a pocket of 14 tetrahedra in every round, a second component). The cavities carve kept
+// stay; a new pocket is filled, fixed, and the stars around it settled again.
+void RestrictedDelaunay::makeManifoldOpeningNoPocket ()
+{
+  std::vector<char> cavity (dt.tetCapacity (), 0);
+  for (const auto &members : pockets ())
+    for (const int t : members)
+      cavity[t] = 1;
+  makeManifold ();
+  for (int pass = 0; pass < kPocketPasses; ++pass)
+  {
+    bool filled = false;
+    for (const auto &members : pockets ())
+    {
+      if (std::any_of (members.begin (), members.end (), [&] (int u) { return cavity[u] != 0; }))
+        continue;
+      for (const int u : members)
+        inside[u] = fixed[u] = 1;
+      filled = true;
+    }
+    if (!filled)
+      return;
+    makeManifold ();
   }
 }
 
@@ -2772,7 +2798,7 @@ void RestrictedDelaunay::run ()
     lap (t.label);
     carve ();
     keepTopology ();
-    makeManifold ();
+    makeManifoldOpeningNoPocket ();
     dropSmallComponents ();
     extract ();
     lap (t.manifold);

@@ -591,6 +591,14 @@ TEST (SphereCoverMesher, NoTunnelsThroughAPartAsThinAsTheNoise)
   expectValidWithinTolerance ("torus", 0.01, 0.2, 0.005, 1, "torus, 1 % noise, 20 % outliers, tolerance 0.005");
 }
 
+// The manifold repair flips groups of tetrahedra around a vertex; a group the solid encloses, flipped outside, is a
+// bubble inside the part (the plate at 1 % noise, 20 % outliers, tolerance 0.005, seed 1: a 14-tetrahedron pocket,
+// two components, Euler 4). Such a pocket is filled again: one component.
+TEST (SphereCoverMesher, ManifoldRepairOpensNoBubble)
+{
+  expectValidWithinTolerance ("plate", 0.01, 0.2, 0.005, 1, "plate, 1 % noise, 20 % outliers, tolerance 0.005");
+}
+
 TEST (SphereCoverMesher, CreasePassKeepsTheTolerance)
 {
   // At light noise the normal filter sees creases on fandisk's curved parts beside its edges too; the crease
