@@ -85,6 +85,10 @@ constexpr std::size_t kMinGroupPoints = 16;
 constexpr std::size_t kWindingPoints = 4096, kWindingProbes = 32;
 constexpr float kWindingOffset = 4.0f;
 constexpr double kClosedOutside = 0.2;  // |winding outside| / winding inside below this: closed
+// |winding| / a closed group's level below this: surely outside it. Measured beyond the points' reach where the
+// corners' planes said inside: behind the screwdriver's blade tip 0.00-0.06 (p25-p75), within fandisk at 1 % noise
+// 0.16-0.22 (its subsample's winding is noisy a few spheres inside: at 0.25 those made a handle).
+constexpr double kSureOutside = 0.1;
 // The nearest vertices looked up for each point.
 constexpr int kNearestVertices = 8;
 // Shrunk points whose tangent planes decide a circumcentre's side, found within this slack of the nearest
@@ -235,11 +239,15 @@ private:
   void orientNormals ();
   void orientPoints ();
   void turnCavities (std::vector<char> &turn);
+  void measureClosedness ();
   /** Whether closed group \a g encloses \a q: its winding there beyond half its level just inside (either sign:
     * a cavity's wall is turned). */
   bool encloses (std::size_t g, const Eigen::Vector3f &q) const;
   /** How many closed groups enclose \a q (turnCavities' winding levels): even is empty space, odd solid. */
   int enclosingSurfaces (const Eigen::Vector3f &q) const;
+  /** Whether every closed group's winding at \a q is below kSureOutside of its level just inside. */
+  bool surelyOutside (const Eigen::Vector3f &q) const;
+  bool closedGroup (int g) const { return static_cast<std::size_t> (g) < closed_level.size () && closed_level[g] > 0.0; }
   /** The points of each group (indices into points). */
   std::vector<std::vector<std::size_t>> groupMembers () const;
   /** The generalised winding number (unnormalised: each point an equal area) of the oriented points \a surface
@@ -319,11 +327,19 @@ private:
   std::vector<Corners> point_corners;         // per point: its nearest face (kNoCorners: measure again)
   std::vector<Eigen::Vector3f> point_normal;  // per point, oriented (orientPoints)
   std::vector<int> point_group;          // per point, its connected group of the orienting graph
+  std::vector<int> vertex_group;         // per DT vertex, its nearest point's group (-1: bounding)
   std::vector<std::size_t> group_size;   // per group, its points
   std::vector<double> group_volume;      // per group, sum n . (p - centroid) / sum |p - centroid| (facing out)
   bool groups_decided = false;           // whether orientNormals has related the groups
   bool any_cavity = false;               // whether turnCavities turned a group to face into its cavity
-  std::vector<std::vector<std::size_t>> winding_surface;  // per group, its winding subsample (turnCavities)
+  // Per group, its winding subsample's positions and normals, side by side (the queries of carve and label run
+  // over them: gathered from all the points, most of the time went to cache misses).
+  struct WindingSurface
+  {
+    std::vector<Eigen::Vector3f> position, normal;
+  };
+  std::vector<WindingSurface> winding_surface;
+  double windingOf (std::size_t g, const Eigen::Vector3f &q) const;
   std::vector<double> closed_level;      // per group, its winding just inside if it is closed, else 0
   std::vector<int> vertex_ids;           // DT vertex of each row of the nearest-vertex search
   std::vector<int> point_vertex;         // per point, its kNearestVertices nearest (rows of vertex_ids)
@@ -703,7 +719,10 @@ void RestrictedDelaunay::orientNormals ()
   groups_decided = true;
   const std::size_t groups = group_size.size ();
   if (groups < 2)
+  {
+    measureClosedness ();  // (for label's votes on the hull)
     return;
+  }
   std::vector<int> vertex_group (n, -1);
   for (int v = DelaunayTetrahedralisation::kBoundingVertices; v < n; ++v)
     if (fill_scale[v] == 0.0f)
@@ -831,6 +850,43 @@ std::vector<double> RestrictedDelaunay::closedLevels (const std::vector<std::vec
   return level;
 }
 
+// Which groups are closed (closed_level), and their winding subsamples, kept for carve's enclosingSurfaces and
+// label's votes on the hull.
+void RestrictedDelaunay::measureClosedness ()
+{
+  const std::vector<std::vector<std::size_t>> members = groupMembers ();
+  std::vector<std::vector<std::size_t>> surface (members.size ()), probes (members.size ());
+  for (std::size_t g = 0; g < members.size (); ++g)
+  {
+    surface[g] = spreadOver (members[g], kWindingPoints);
+    probes[g] = spreadOver (members[g], kWindingProbes);
+  }
+  closed_level = closedLevels (members, surface, probes);
+  // (A group turned later faces the other way: the same sum negated, and only its size is used.)
+  winding_surface.assign (members.size (), WindingSurface ());
+  for (std::size_t g = 0; g < members.size (); ++g)
+    for (const std::size_t i : surface[g])
+    {
+      winding_surface[g].position.push_back (points[i]);
+      winding_surface[g].normal.push_back (point_normal[i]);
+    }
+}
+
+// winding (), over a group's subsample as measureClosedness stored it: the same terms in the same order.
+double RestrictedDelaunay::windingOf (std::size_t g, const Eigen::Vector3f &q) const
+{
+  const WindingSurface &w = winding_surface[g];
+  double sum = 0.0;
+  for (std::size_t k = 0; k < w.position.size (); ++k)
+  {
+    const Eigen::Vector3d d = (w.position[k] - q).cast<double> ();
+    const double r2 = d.squaredNorm ();
+    if (r2 > 0.0)
+      sum += w.normal[k].cast<double> ().dot (d) / (r2 * std::sqrt (r2));
+  }
+  return sum;
+}
+
 // A closed group faces out by its volume (orientPoints), which is right only where no other closed group
 // encloses it: inside an odd number of them it bounds a cavity (the inner wall of a hollow ball) and faces in.
 // Measured: two concentric spheres lost the inner one (one component, Euler 2), as both bounded solids. Open
@@ -839,17 +895,15 @@ void RestrictedDelaunay::turnCavities (std::vector<char> &turn)
 {
   const std::size_t groups = group_size.size ();
   const std::vector<std::vector<std::size_t>> members = groupMembers ();
-  std::vector<std::vector<std::size_t>> surface (groups), probes (groups);
+  std::vector<std::vector<std::size_t>> probes (groups);
   std::vector<Eigen::AlignedBox3f> box (groups);
   for (std::size_t g = 0; g < groups; ++g)
   {
-    surface[g] = spreadOver (members[g], kWindingPoints);
     probes[g] = spreadOver (members[g], kWindingProbes);
     for (const std::size_t i : members[g])
       box[g].extend (points[i]);
   }
-  closed_level = closedLevels (members, surface, probes);
-  winding_surface = std::move (surface);  // kept for carve's enclosingSurfaces
+  measureClosedness ();
   for (std::size_t g = 0; g < groups; ++g)
   {
     if (closed_level[g] <= 0.0)
@@ -874,7 +928,15 @@ void RestrictedDelaunay::turnCavities (std::vector<char> &turn)
 
 bool RestrictedDelaunay::encloses (std::size_t g, const Eigen::Vector3f &q) const
 {
-  return std::abs (winding (winding_surface[g], q)) > 0.5 * closed_level[g];
+  return std::abs (windingOf (g, q)) > 0.5 * closed_level[g];
+}
+
+bool RestrictedDelaunay::surelyOutside (const Eigen::Vector3f &q) const
+{
+  for (std::size_t g = 0; g < closed_level.size (); ++g)
+    if (closed_level[g] > 0.0 && std::abs (windingOf (g, q)) >= kSureOutside * closed_level[g])
+      return false;
+  return true;
 }
 
 int RestrictedDelaunay::enclosingSurfaces (const Eigen::Vector3f &q) const
@@ -911,6 +973,15 @@ void RestrictedDelaunay::label ()
   vote.assign (m, 0.0f);
   star_mark.assign (m, -1);
   point_votes.resize (m, PointVote{{-1, -1, -1, -1}, 0.0, 0.0});
+  // Each vertex's group: that of its nearest point (vertices are only added).
+  for (int v = static_cast<int> (vertex_group.size ()); v < dt.vertexCount (); ++v)
+  {
+    thread_local std::vector<int> nearest;
+    if (v >= DelaunayTetrahedralisation::kBoundingVertices)
+      sample_index->nearest (dt.position (v).cast<float> (), 1, nearest);
+    vertex_group.push_back (v >= DelaunayTetrahedralisation::kBoundingVertices && !nearest.empty ()
+                                ? point_group[nearest[0]] : -1);
+  }
 #pragma omp parallel for schedule(static) num_threads(threadCount (o.threads))
   for (int t = 0; t < m; ++t)
   {
@@ -967,6 +1038,18 @@ void RestrictedDelaunay::label ()
             sum += point_normal[j].cast<double> ().dot (c - points[j].cast<double> ());
           known.f = sum / static_cast<double> (near.size ());
         }
+        else if (f < 0.0 &&
+                 std::all_of (q.begin (), q.end (), [&] (int v) { return closedGroup (vertex_group[v]); }) &&
+                 surelyOutside (c.cast<float> ()))
+        {
+          // Beyond the points' reach, between closed surfaces, the corners' planes extrapolated call inside
+          // what the closed surfaces' winding surely leaves outside: beside a thin part that the shrink made one
+          // sheet, facing one way, its back as far as it reaches (measured: screwdriver.off at 0.5 % noise, a
+          // web 19 % of the diagonal off the blade's tip). Only a sure outside counts: deciding every such
+          // tetrahedron by the winding's parity made handles at 1 % noise and fine tolerances (fandisk, 4 runs
+          // of 20), where the winding of the subsample is noisy a few spheres inside (kSureOutside).
+          known.f = circumradius;
+        }
       }
       if (bounding > 0 && c.allFinite ())
       {
@@ -976,6 +1059,14 @@ void RestrictedDelaunay::label ()
         const Eigen::Vector3d q = c.cwiseMax (box_lo).cwiseMin (box_hi);
         known.f = signedDistance (c, near);
         known.size = near.empty () ? 0.0 : std::max ((q - points[near[0]].cast<double> ()).norm (), 1e-300);
+        // Beside closed surfaces only, the hull is outside unless their winding says otherwise: a closed
+        // surface's inside never reaches the bounding vertices. (The nearest points' planes say otherwise
+        // beside a thin part that the shrink made one sheet, facing one way: measured, screwdriver.off at 0.5 %
+        // noise, the blade's tip voted the hull on its back inside, and the mesh was taken for an open scan.)
+        if (!near.empty () && known.f < 0.0 &&
+            std::all_of (near.begin (), near.end (), [&] (int j) { return closedGroup (point_group[j]); }) &&
+            enclosingSurfaces (q.cast<float> ()) % 2 == 0)
+          known.f = known.size;
       }
     }
     if (bounding == 0 && !std::isnan (known.f))

@@ -501,16 +501,22 @@ void expectValid (const Mesh &m, long euler, const std::string &what)
 
 // A matrix run (fandisk from test/data) is valid and within its tolerance: its p99 distance to the truth at most
 // the shrunk points' plus 2 x tolerance (the diagonal being 1).
-void expectValidWithinTolerance (const std::string &name, double noise, double outliers, double tolerance,
+void expectValidWithinTolerance (const test::MatrixShape &shape, double noise, double outliers, double tolerance,
                                  std::uint64_t seed, const std::string &what)
 {
-  const test::MatrixShape shape = test::matrixShape (name, std::string (BAYESMESH_DATA_DIR) + "/fandisk.off");
   const MatrixRun run = runMatrixShape (shape, noise, outliers, tolerance, seed);
   expectValid (run.mesh, shape.euler, what);
   test::EvaluationOptions eo;
   eo.samples = 50000;
   const test::MeshAccuracy a = test::evaluateMesh (*shape.truth, run.mesh.vertices, run.mesh.triangles, eo);
   EXPECT_LE (a.p99, run.shrunk_p99 + 2.0 * tolerance) << what;
+}
+
+void expectValidWithinTolerance (const std::string &name, double noise, double outliers, double tolerance,
+                                 std::uint64_t seed, const std::string &what)
+{
+  expectValidWithinTolerance (test::matrixShape (name, std::string (BAYESMESH_DATA_DIR) + "/fandisk.off"), noise,
+                              outliers, tolerance, seed, what);
 }
 
 }  // namespace
@@ -555,6 +561,16 @@ TEST (SphereCoverMesher, NoOpenBorderWhereThePointsHaveNone)
     const MatrixRun run = runMatrixShape (shape, 0.002, 0.0, tolerance, 3);
     expectValid (run.mesh, shape.euler, "fandisk, 0.2 % noise, tolerance " + std::to_string (tolerance));
   }
+}
+
+// A thin part that the shrink makes one sheet (the screwdriver's blade tip, thinner than the noise) faces one way:
+// its points' planes call its back inside as far as they reach, up to the hull, and the closed part was taken for
+// an open scan (23 boundary edges, Euler -8) or, closed, grew a web from the tip (19 % of the diagonal off). Beside
+// closed surfaces the winding of their points decides beyond the points' reach: closed, within the tolerance.
+TEST (SphereCoverMesher, ThinPartMadeOneSheetStaysClosed)
+{
+  const test::MatrixShape shape = test::meshFileShape (std::string (BAYESMESH_DATA_DIR) + "/screwdriver.off");
+  expectValidWithinTolerance (shape, 0.005, 0.0, 0.002, 1, "screwdriver, 0.5 % noise, tolerance 0.002");
 }
 
 // A vertex on a box corner has its points to one side, like a rim's; their normals, rounded by the shrink, stay
