@@ -89,6 +89,11 @@ constexpr double kClosedOutside = 0.2;  // |winding outside| / winding inside be
 // corners' planes said inside: behind the screwdriver's blade tip 0.00-0.06 (p25-p75), within fandisk at 1 % noise
 // 0.16-0.22 (its subsample's winding is noisy a few spheres inside: at 0.25 those made a handle).
 constexpr double kSureOutside = 0.1;
+// A winding estimate farther than this fraction of the level from a threshold decides (WindingSubsample): 3 x its
+// largest error measured against the exact sum, 0.115 of the level over the 1.2M queries of the matrix (seeds 1-5;
+// 3.6 % of them above 0.05), 0.03 on the merged dragon scans at -tolerance 0.0002. At 0.25 the 320 meshes of the
+// matrix were byte-identical to the exact sum's.
+constexpr double kWindingMargin = 0.35;
 // The nearest vertices looked up for each point.
 constexpr int kNearestVertices = 8;
 // Shrunk points whose tangent planes decide a circumcentre's side, found within this slack of the nearest
@@ -105,6 +110,139 @@ constexpr float kMinRingDeviation = 0.8f;
 constexpr double kTunnelNoise = 3.0;
 // Rounds of filling the pockets makeManifold opened and settling the stars around them again.
 constexpr int kPocketPasses = 3;
+
+// The generalised winding number (unnormalised: each point an equal area) of a group's oriented subsample. Its
+// queries only compare it with a threshold, and most lie far from most points: a tree of clusters stands a far
+// cluster in by its normals' sum at its centre (Barnes-Hut), and only a query whose estimate lies within a margin
+// (kWindingMargin) of the threshold sums every point, in the subsample's order. A bound by the kernel's gradient
+// (2 / r^3 per point and radius) was 20 x the error and decided nothing.
+class WindingSubsample
+{
+public:
+  void assign (std::vector<Eigen::Vector3f> position, std::vector<Eigen::Vector3f> normal);
+  std::size_t size () const { return position_.size (); }
+  double exact (const Eigen::Vector3f &q) const;
+  /** Whether |winding at \a q| exceeds \a threshold (\a at_least: or equals it); the estimate decides when it
+    * is farther than \a margin from the threshold. */
+  bool beyond (const Eigen::Vector3f &q, double threshold, double margin, bool at_least) const;
+
+private:
+  struct Cluster
+  {
+    Eigen::Vector3d centre, normal_sum;
+    double radius = 0.0;
+    std::uint32_t begin = 0, end = 0;  // its points, in order_
+    int child[2] = {-1, -1};           // -1: a leaf, summed point by point
+  };
+  // A cluster farther than this many radii from the query stands in for its points; nearer, its children or its
+  // points are summed.
+  static constexpr double kFarRadii = 4.0;
+  static constexpr std::uint32_t kLeafPoints = 8;
+  int build (std::uint32_t begin, std::uint32_t end);
+  double term (const Eigen::Vector3f &p, const Eigen::Vector3f &n, const Eigen::Vector3f &q) const
+  {
+    const Eigen::Vector3d d = (p - q).cast<double> ();
+    const double r2 = d.squaredNorm ();
+    return r2 > 0.0 ? n.cast<double> ().dot (d) / (r2 * std::sqrt (r2)) : 0.0;
+  }
+  std::vector<Eigen::Vector3f> position_, normal_;
+  std::vector<std::uint32_t> order_;
+  std::vector<Cluster> clusters_;
+};
+
+void WindingSubsample::assign (std::vector<Eigen::Vector3f> position, std::vector<Eigen::Vector3f> normal)
+{
+  position_ = std::move (position);
+  normal_ = std::move (normal);
+  order_.resize (position_.size ());
+  std::iota (order_.begin (), order_.end (), 0u);
+  clusters_.clear ();
+  if (!position_.empty ())
+    build (0, static_cast<std::uint32_t> (position_.size ()));
+}
+
+int WindingSubsample::build (std::uint32_t begin, std::uint32_t end)
+{
+  const int index = static_cast<int> (clusters_.size ());
+  clusters_.emplace_back ();
+  Eigen::Vector3d centre = Eigen::Vector3d::Zero (), normal_sum = Eigen::Vector3d::Zero ();
+  Eigen::AlignedBox3f box;
+  for (std::uint32_t i = begin; i < end; ++i)
+  {
+    centre += position_[order_[i]].cast<double> ();
+    normal_sum += normal_[order_[i]].cast<double> ();
+    box.extend (position_[order_[i]]);
+  }
+  centre /= static_cast<double> (end - begin);
+  double radius = 0.0;
+  for (std::uint32_t i = begin; i < end; ++i)
+    radius = std::max (radius, (position_[order_[i]].cast<double> () - centre).norm ());
+  int child[2] = {-1, -1};
+  if (end - begin > kLeafPoints)
+  {
+    int axis = 0;
+    box.sizes ().maxCoeff (&axis);
+    const std::uint32_t middle = begin + (end - begin) / 2;
+    std::nth_element (order_.begin () + begin, order_.begin () + middle, order_.begin () + end,
+                      [&] (std::uint32_t a, std::uint32_t b) {
+                        const float pa = position_[a][axis], pb = position_[b][axis];
+                        return pa < pb || (pa == pb && a < b);
+                      });
+    child[0] = build (begin, middle);
+    child[1] = build (middle, end);
+  }
+  Cluster &c = clusters_[index];
+  c.centre = centre;
+  c.normal_sum = normal_sum;
+  c.radius = radius;
+  c.begin = begin;
+  c.end = end;
+  c.child[0] = child[0];
+  c.child[1] = child[1];
+  return index;
+}
+
+double WindingSubsample::exact (const Eigen::Vector3f &q) const
+{
+  double sum = 0.0;
+  for (std::size_t k = 0; k < position_.size (); ++k)
+    sum += term (position_[k], normal_[k], q);
+  return sum;
+}
+
+bool WindingSubsample::beyond (const Eigen::Vector3f &q, double threshold, double margin, bool at_least) const
+{
+  if (clusters_.empty ())
+    return at_least && threshold <= 0.0;
+  const Eigen::Vector3d qd = q.cast<double> ();
+  double sum = 0.0;
+  int stack[64], top = 0;
+  stack[top++] = 0;
+  while (top > 0)
+  {
+    const Cluster &c = clusters_[stack[--top]];
+    const Eigen::Vector3d d = c.centre - qd;
+    const double r = d.norm ();
+    if (r > kFarRadii * c.radius)
+      sum += c.normal_sum.dot (d) / (r * r * r);
+    else if (c.child[0] < 0)
+    {
+      for (std::uint32_t i = c.begin; i < c.end; ++i)
+        sum += term (position_[order_[i]], normal_[order_[i]], q);
+    }
+    else
+    {
+      stack[top++] = c.child[1];
+      stack[top++] = c.child[0];
+    }
+  }
+  if (std::abs (sum) > threshold + margin)
+    return true;
+  if (std::abs (sum) < threshold - margin)
+    return false;
+  const double w = std::abs (exact (q));
+  return at_least ? w >= threshold : w > threshold;
+}
 
 std::uint64_t edgeKey (int a, int b)
 {
@@ -250,13 +388,9 @@ private:
   bool closedGroup (int g) const { return static_cast<std::size_t> (g) < closed_level.size () && closed_level[g] > 0.0; }
   /** The points of each group (indices into points). */
   std::vector<std::vector<std::size_t>> groupMembers () const;
-  /** The generalised winding number (unnormalised: each point an equal area) of the oriented points \a surface
-    * at \a q. */
-  double winding (const std::vector<std::size_t> &surface, const Eigen::Vector3f &q) const;
-  /** Per group, the winding just inside it if it is closed, else 0: summed over \a surface (a subsample of each
-    * group's \a members), at \a probes (another). */
+  /** Per group, the winding just inside it if it is closed, else 0: summed over winding_surface (a subsample of
+    * each group's \a members), at \a probes (another). */
   std::vector<double> closedLevels (const std::vector<std::vector<std::size_t>> &members,
-                                    const std::vector<std::vector<std::size_t>> &surface,
                                     const std::vector<std::vector<std::size_t>> &probes) const;
   /** Hoppe's signed distance at x: the mean over the nearest shrunk points of their oriented planes' (scratch
     * \a near). */
@@ -332,14 +466,9 @@ private:
   std::vector<double> group_volume;      // per group, sum n . (p - centroid) / sum |p - centroid| (facing out)
   bool groups_decided = false;           // whether orientNormals has related the groups
   bool any_cavity = false;               // whether turnCavities turned a group to face into its cavity
-  // Per group, its winding subsample's positions and normals, side by side (the queries of carve and label run
-  // over them: gathered from all the points, most of the time went to cache misses).
-  struct WindingSurface
-  {
-    std::vector<Eigen::Vector3f> position, normal;
-  };
-  std::vector<WindingSurface> winding_surface;
-  double windingOf (std::size_t g, const Eigen::Vector3f &q) const;
+  // Per group, its winding subsample's positions and normals, copied side by side (the queries of carve and
+  // label run over them: gathered from all the points, most of the time went to cache misses).
+  std::vector<WindingSubsample> winding_surface;
   std::vector<double> closed_level;      // per group, its winding just inside if it is closed, else 0
   std::vector<int> vertex_ids;           // DT vertex of each row of the nearest-vertex search
   std::vector<int> point_vertex;         // per point, its kNearestVertices nearest (rows of vertex_ids)
@@ -810,24 +939,10 @@ std::vector<std::size_t> spreadOver (const std::vector<std::size_t> &all, std::s
   return out;
 }
 
-double RestrictedDelaunay::winding (const std::vector<std::size_t> &surface, const Eigen::Vector3f &q) const
-{
-  double sum = 0.0;
-  for (const std::size_t i : surface)
-  {
-    const Eigen::Vector3d d = (points[i] - q).cast<double> ();
-    const double r2 = d.squaredNorm ();
-    if (r2 > 0.0)
-      sum += point_normal[i].cast<double> ().dot (d) / (r2 * std::sqrt (r2));
-  }
-  return sum;
-}
-
 // The generalised winding number of a group's points, their normals as orientPoints left them (outward by the
 // group's volume), each point standing for an equal area: on a closed surface 1 inside and 0 outside, beside an
 // open patch about +-1/2 either side.
 std::vector<double> RestrictedDelaunay::closedLevels (const std::vector<std::vector<std::size_t>> &members,
-                                                     const std::vector<std::vector<std::size_t>> &surface,
                                                      const std::vector<std::vector<std::size_t>> &probes) const
 {
   std::vector<double> level (group_size.size (), 0.0);
@@ -837,12 +952,13 @@ std::vector<double> RestrictedDelaunay::closedLevels (const std::vector<std::vec
       continue;
     // The probes' offset in spacings of the points summed: nearer, the sum is one neighbour's term.
     const float offset = kWindingOffset * sample_spacing *
-                         std::sqrt (static_cast<float> (members[g].size ()) / static_cast<float> (surface[g].size ()));
+                         std::sqrt (static_cast<float> (members[g].size ()) /
+                                    static_cast<float> (winding_surface[g].size ()));
     double in = 0.0, out = 0.0;
     for (const std::size_t i : probes[g])
     {
-      in += winding (surface[g], points[i] - offset * point_normal[i]);
-      out += winding (surface[g], points[i] + offset * point_normal[i]);
+      in += winding_surface[g].exact (points[i] - offset * point_normal[i]);
+      out += winding_surface[g].exact (points[i] + offset * point_normal[i]);
     }
     if (in > 0.0 && std::abs (out) < kClosedOutside * in)
       level[g] = in / static_cast<double> (kWindingProbes);
@@ -861,30 +977,19 @@ void RestrictedDelaunay::measureClosedness ()
     surface[g] = spreadOver (members[g], kWindingPoints);
     probes[g] = spreadOver (members[g], kWindingProbes);
   }
-  closed_level = closedLevels (members, surface, probes);
   // (A group turned later faces the other way: the same sum negated, and only its size is used.)
-  winding_surface.assign (members.size (), WindingSurface ());
+  winding_surface.assign (members.size (), WindingSubsample ());
   for (std::size_t g = 0; g < members.size (); ++g)
+  {
+    std::vector<Eigen::Vector3f> position, normal;
     for (const std::size_t i : surface[g])
     {
-      winding_surface[g].position.push_back (points[i]);
-      winding_surface[g].normal.push_back (point_normal[i]);
+      position.push_back (points[i]);
+      normal.push_back (point_normal[i]);
     }
-}
-
-// winding (), over a group's subsample as measureClosedness stored it: the same terms in the same order.
-double RestrictedDelaunay::windingOf (std::size_t g, const Eigen::Vector3f &q) const
-{
-  const WindingSurface &w = winding_surface[g];
-  double sum = 0.0;
-  for (std::size_t k = 0; k < w.position.size (); ++k)
-  {
-    const Eigen::Vector3d d = (w.position[k] - q).cast<double> ();
-    const double r2 = d.squaredNorm ();
-    if (r2 > 0.0)
-      sum += w.normal[k].cast<double> ().dot (d) / (r2 * std::sqrt (r2));
+    winding_surface[g].assign (std::move (position), std::move (normal));
   }
-  return sum;
+  closed_level = closedLevels (members, probes);
 }
 
 // A closed group faces out by its volume (orientPoints), which is right only where no other closed group
@@ -928,13 +1033,14 @@ void RestrictedDelaunay::turnCavities (std::vector<char> &turn)
 
 bool RestrictedDelaunay::encloses (std::size_t g, const Eigen::Vector3f &q) const
 {
-  return std::abs (windingOf (g, q)) > 0.5 * closed_level[g];
+  return winding_surface[g].beyond (q, 0.5 * closed_level[g], kWindingMargin * closed_level[g], false);
 }
 
 bool RestrictedDelaunay::surelyOutside (const Eigen::Vector3f &q) const
 {
   for (std::size_t g = 0; g < closed_level.size (); ++g)
-    if (closed_level[g] > 0.0 && std::abs (windingOf (g, q)) >= kSureOutside * closed_level[g])
+    if (closed_level[g] > 0.0 &&
+        winding_surface[g].beyond (q, kSureOutside * closed_level[g], kWindingMargin * closed_level[g], true))
       return false;
   return true;
 }
