@@ -77,6 +77,35 @@ struct Accuracy
                  "deviations %.4f (%zu), beyond 5 %.4f (%zu)\n", stage, surface_removed, surface,
                  100.0 * share (surface_removed, surface), share (far3_removed, far3), far3, share (far5_removed, far5),
                  far5);
+    printRemovedByDensity (removed);
+  }
+
+  // On an unevenly sampled surface, the surface points removed per fifth of them by the density they were sampled
+  // with, sparsest first (where a filter mistakes a sparse region for outliers).
+  void printRemovedByDensity (const std::vector<std::uint8_t> &removed) const
+  {
+    std::vector<std::pair<double, std::uint8_t>> by_density;
+    for (std::size_t i = 0; i < removed.size (); ++i)
+      if (!sample.is_outlier[i])
+      {
+        const Eigen::Vector3d p = sample.true_point[i].cast<double> ();
+        by_density.emplace_back (sample.surface_density (p, truth.normal (p)), removed[i]);
+      }
+    if (by_density.size () < 5)
+      return;
+    std::sort (by_density.begin (), by_density.end ());
+    if (by_density.front ().first >= 0.99 * by_density.back ().first)
+      return;  // uniform sampling
+    std::printf ("    removed per fifth by sampling density, sparsest first:");
+    for (int f = 0; f < 5; ++f)
+    {
+      const std::size_t begin = by_density.size () * f / 5, end = by_density.size () * (f + 1) / 5;
+      std::size_t gone = 0;
+      for (std::size_t i = begin; i < end; ++i)
+        gone += by_density[i].second;
+      std::printf (" %.3f %%", 100.0 * static_cast<double> (gone) / static_cast<double> (end - begin));
+    }
+    std::printf ("\n");
   }
 
   // Where the kept outliers farther than 3 noise deviations ended: the shrink pulls those near the surface onto it
