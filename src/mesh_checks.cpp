@@ -78,6 +78,7 @@ std::vector<std::pair<std::size_t, std::size_t>> findSelfIntersections (const st
                                                                       const std::vector<std::array<int, 3>> &triangles,
                                                                       const std::vector<char> &only, int threads)
 {
+  constexpr std::size_t kChunk = 256;  // triangles a thread takes at a time
   // A uniform grid of cells about as large as a triangle's bounding box: each triangle is listed in the cells
   // its box meets, and only triangles sharing a cell are tested (linear in the triangles, where a sweep along
   // one axis tests every pair in a slab across the whole mesh).
@@ -120,10 +121,14 @@ std::vector<std::pair<std::size_t, std::size_t>> findSelfIntersections (const st
   }
   std::sort (entries.begin (), entries.end ());
   auto tested = [&] (std::size_t t) { return only.empty () || only[t]; };
-#pragma omp parallel num_threads(threadCount (threads))
+  // One chunk's worth on one thread: a team's start and barrier cost more than such a check, and on a loaded
+  // machine much more (MeshChecks.GridFindsEveryCuttingPair, 80,000 two-triangle checks beside a two-thread run:
+  // over 600 s against 1.4 s).
+  const int team = count > kChunk ? threadCount (threads) : 1;
+#pragma omp parallel num_threads(team)
   {
     std::vector<std::pair<std::size_t, std::size_t>> found;
-#pragma omp for schedule(dynamic, 256)
+#pragma omp for schedule(dynamic, kChunk)
     for (long long ti = 0; ti < static_cast<long long> (count); ++ti)
     {
       const std::size_t t = static_cast<std::size_t> (ti);
