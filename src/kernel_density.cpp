@@ -254,6 +254,33 @@ bool amidNeighbours (const float *xyz, std::size_t u, const std::uint32_t *nb, i
   return offset.norm () / count < KernelDensity::kAmidOffset * std::sqrt (spread / count);
 }
 
+// Whether point u lies on the plane of the points \a ring (sorted: the sums in one order whatever the threads)
+// and that plane is flat and thin (KernelDensity::kRingFlatRatio).
+bool onRingPlane (const float *xyz, std::size_t u, const std::vector<std::uint32_t> &ring, double sigma)
+{
+  if (ring.size () < 5)
+    return false;
+  auto point = [&] (std::size_t i) { return Eigen::Map<const Eigen::Vector3f> (xyz + 3 * i).cast<double> (); };
+  Eigen::Vector3d centroid = Eigen::Vector3d::Zero ();
+  for (const std::uint32_t i : ring)
+    centroid += point (i);
+  centroid /= static_cast<double> (ring.size ());
+  Eigen::Matrix3d covariance = Eigen::Matrix3d::Zero ();
+  for (const std::uint32_t i : ring)
+  {
+    const Eigen::Vector3d d = point (i) - centroid;
+    covariance.noalias () += d * d.transpose ();
+  }
+  covariance /= static_cast<double> (ring.size ());
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig;
+  eig.computeDirect (covariance);
+  const Eigen::Vector3d lambda = eig.eigenvalues ().cwiseMax (0.0);
+  const double distance = std::abs (eig.eigenvectors ().col (0).dot (point (u) - centroid));
+  return lambda[0] < KernelDensity::kRingFlatRatio * lambda[1] &&
+         lambda[0] <= KernelDensity::kRingThickness * sigma * sigma &&
+         distance <= KernelDensity::kRingDeviations * std::sqrt (lambda[0]);
+}
+
 }  // namespace
 
 std::vector<std::uint8_t> KernelDensity::keep (const std::vector<float> &distinct_densities, double sigma,
@@ -309,21 +336,28 @@ std::vector<std::uint8_t> KernelDensity::keep (const std::vector<float> &distinc
   }
   std::vector<LocalPlane> plane (planes);
   std::vector<std::uint8_t> coherent (planes, 0);  // the point lies on its own neighbours' flat plane
+  // The rows of the points with a plane, for the candidates' neighbours' neighbours (rings).
+  const int width = support_.width ();
+  std::vector<std::uint32_t> row (static_cast<std::size_t> (planes) * width);
+  std::vector<int> row_count (planes, 0);
   forEachSelectedRow (support_, threads_, [&] (std::size_t u) { return (role[u] & kNeedsPlane) != 0; },
                       [&] (std::size_t u, const std::uint32_t *nb, int count) {
+    std::copy (nb, nb + count, row.begin () + static_cast<std::ptrdiff_t> (plane_of[u]) * width);
+    row_count[plane_of[u]] = count;
     thread_local PlaneBuffers buffers;
     LocalPlane &q = plane[plane_of[u]];
     q = fitLocalPlane (xyz_, nb, count, kFlatRatio, sigma, buffers);
     coherent[plane_of[u]] = q.flat && q.distance (xyz_ + 3 * u) <= q.tolerance;
   });
 
+  // Per point with a plane: kOnSurface (a candidate on its own flat plane or at a crease), kOnWiderPlane (a
+  // candidate on the plane of its neighbours' neighbours only), 0 (neither, or no candidate).
+  constexpr std::uint8_t kOnSurface = 1, kOnWiderPlane = 2;
+  std::vector<std::uint8_t> verdict (planes, 0);
   forEachSelectedRow (support_, threads_, [&] (std::size_t u) { return (role[u] & kCandidate) != 0; },
                       [&] (std::size_t u, const std::uint32_t *nb, int count) {
     if ((role[u] & kInBand) && !amidNeighbours (xyz_, u, nb, count, plane[plane_of[u]]))
-    {
-      kept[u] = 0;  // a border's or corner's straggler
-      return;
-    }
+      return;  // a border's or corner's straggler
     bool on_surface = coherent[plane_of[u]] != 0;
     if (!on_surface)
     {
@@ -340,7 +374,43 @@ std::vector<std::uint8_t> KernelDensity::keep (const std::vector<float> &distinc
       }
       on_surface = containing >= 3 && 3 * containing >= coherent_neighbours;
     }
-    kept[u] = on_surface;
+    if (on_surface)
+    {
+      verdict[plane_of[u]] = kOnSurface;
+      return;
+    }
+    if (!(role[u] & kInBand) && !plane[plane_of[u]].flat)
+    {
+      // Too noisy for its own neighbours' plane: the plane of its neighbours' neighbours, twice as wide.
+      thread_local std::vector<std::uint32_t> ring;
+      ring.clear ();
+      for (int j = 0; j < count; ++j)
+      {
+        const std::size_t i = plane_of[nb[j]];
+        ring.push_back (nb[j]);
+        for (int k = 0; k < row_count[i]; ++k)
+          if (row[i * width + k] != u)
+            ring.push_back (row[i * width + k]);
+      }
+      std::sort (ring.begin (), ring.end ());
+      ring.erase (std::unique (ring.begin (), ring.end ()), ring.end ());
+      if (onRingPlane (xyz_, u, ring, sigma))
+        verdict[plane_of[u]] = kOnWiderPlane;
+    }
+  });
+  // A point that only the wider plane keeps lies in a region of surface (kRingSupport).
+  forEachSelectedRow (support_, threads_, [&] (std::size_t u) { return (role[u] & kCandidate) != 0; },
+                      [&] (std::size_t u, const std::uint32_t *nb, int count) {
+    const std::uint8_t v = verdict[plane_of[u]];
+    if (v != kOnWiderPlane)
+    {
+      kept[u] = v == kOnSurface;
+      return;
+    }
+    int supporting = 0;
+    for (int j = 0; j < count; ++j)
+      supporting += distinct_densities[nb[j]] > threshold || coherent[plane_of[nb[j]]] || verdict[plane_of[nb[j]]];
+    kept[u] = supporting >= kRingSupport * count;
   });
   if (sparse_kept)
     for (std::size_t u = 0; u < m; ++u)

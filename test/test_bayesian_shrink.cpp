@@ -290,6 +290,30 @@ TEST (BayesianShrink, SparselySampledRegionsSurviveBothFilters)
   }
 }
 
+// The same where the sparse part's noise is about as wide as its spacing: its points' own 24 neighbours are not
+// flat there, the plane of their neighbours' neighbours is (KernelDensity::kRingFlatRatio). Sphere scanned with a
+// 20x density ratio, 1 % noise, 50,000 points, seed 21; measured: removed 2.2 %, true surface farther than 2 local
+// spacings 0.018 % (worst 2.2 spacings); before that rule 10.6 % removed, 40 % far (worst 8.1).
+TEST (BayesianShrink, SparseRegionAsNoisyAsItsSpacingSurvives)
+{
+  test::SampleOptions o;
+  o.shape = Shape::Sphere;
+  o.noise = 0.01;
+  o.num_points = 50000;
+  o.seed = 21;
+  o.sampling = test::Sampling::Scan;
+  o.sampling_ratio = 20.0;
+  const auto s = test::sampleShape (o);
+  BayesianShrink<pcl::PointXYZ> shrink;
+  const auto out = pipeline (s.cloud, shrink);
+  EXPECT_GE (out.size (), 0.96 * s.cloud->size ());
+  auto xyz = std::make_shared<Cloud> ();
+  pcl::copyPointCloud (out, *xyz);
+  const test::Coverage coverage = test::surfaceCoverage (*test::syntheticTruth (Shape::Sphere), s, xyz, 20000, 3);
+  EXPECT_LE (coverage.far_share, 0.01);
+  EXPECT_LE (coverage.worst, 4.0);
+}
+
 TEST (BayesianShrink, ConvergesOnEveryShape)
 {
   for (const Shape shape : {Shape::Sphere, Shape::Box, Shape::Cylinder, Shape::Torus})

@@ -401,8 +401,9 @@ TEST (DensityOutlierFilter, SparselyScannedRegionsSurvive)
 
 // Outliers beside a sparsely scanned region are no denser than its points: they go because they are off the plane
 // of their neighbours. Box scanned with a 20x density ratio, 0.5 % noise, 5 % outliers; measured, seed 7: recall
-// beyond 3 noise deviations 0.994, 3.2 % of the surface removed (xi alone: 14.5 %, seed 1; the sparse faces' noise
-// is half their spacing, at the limit of KernelDensity::kFlatRatio).
+// beyond 3 noise deviations 0.986 (beyond 5: 0.9995), 1.37 % of the surface removed (xi alone: 14.5 %, seed 1).
+// The sparse faces' noise is half their spacing, at the limit of KernelDensity::kFlatRatio: before the wider
+// plane of KernelDensity::kRingFlatRatio, 3.2 % of the surface went (recall 0.994).
 TEST (DensityOutlierFilter, OutliersBesideSparseRegionsGo)
 {
   auto o = options (Shape::Box, 0.005, 0.05);
@@ -412,7 +413,7 @@ TEST (DensityOutlierFilter, OutliersBesideSparseRegionsGo)
   DensityOutlierFilter<pcl::PointXYZ> f;
   const Score r = score (s, o, runFilter (s.cloud, f));
   EXPECT_GE (r.recall, 0.98);
-  EXPECT_LE (r.surface_removed, 0.04);
+  EXPECT_LE (r.surface_removed, 0.02);
 }
 
 // Clusters of outliers as dense as the surface (xi keeps them: dust, a passer-by's smear) fill a volume and lie

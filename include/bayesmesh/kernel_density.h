@@ -113,7 +113,8 @@ public:
     * (kClumpShare): small groups apart from the rest that fill a volume. Sets \a sparse_kept (if given) to the
     * number of sparse distinct points kept. With \a amid_band, a point whose neighbours' mean density is above
     * kSparseSurroundings but at most kAmidSurroundings x the mean is a candidate too, where it lies amid its
-    * neighbours (kAmidOffset). */
+    * neighbours (kAmidOffset). Where a candidate's own neighbours are not flat (noise about as wide as the sparse
+    * region's spacing), the plane of its neighbours' neighbours decides (kRingFlatRatio). */
   std::vector<std::uint8_t> keep (const std::vector<float> &distinct_densities, double sigma, double mean,
                                   double threshold_ratio, std::size_t *sparse_kept = nullptr,
                                   bool amid_band = false) const;
@@ -132,7 +133,9 @@ public:
     * in-plane offset of their centre from it is at least kAmidOffset of their in-plane RMS distance from it (a
     * half-disk's: 0.6), and it still goes. Not in the final filter: there the band's points are stragglers the
     * shrink left (fandisk at tolerance 0.0005: 5 of its 10 matrix runs on seeds 1-5 closed with a handle, against
-    * none). */
+    * none). Keeping there only the band's points on their own flat plane (no crease rule) took 1.8 -> 0.8 % of a
+    * 20x box ramp at 0.3 % noise, where the shrunk cloud's kernel is narrower than the ramp's middle spacing,
+    * but fandisk at 1 % noise and 0.0005 closed with a handle on seeds 1 and 3. */
   static constexpr double kAmidSurroundings = 0.75;
   static constexpr double kAmidOffset = 0.35;
 
@@ -144,6 +147,30 @@ public:
     * also more outliers: box scanned 50x sparser behind, 10 % outliers, recall beyond 5 noise deviations 0.973
     * against 0.984.) */
   static constexpr double kFlatRatio = 0.15;
+
+  /** Where a candidate's own neighbours are not flat (a sparse region's noise about as wide as its spacing), the
+    * plane of them and their neighbours (80-150 points, about twice as wide) decides: its smallest covariance
+    * eigenvalue below kRingFlatRatio of the middle one, at most kRingThickness x sigma^2, and the point within
+    * kRingDeviations of its deviations. Measured on the candidates that their neighbours' plane rejected
+    * (100,000 points; sphere and box, 20x ramps and scans, 0.5-1 % noise, 0-20 % outliers; torus 1 % noise 20 %
+    * outliers): the surface points' ratio 0.21-0.23 at the median (95th percentile 0.32-0.44), the outliers'
+    * 0.61-0.69 (5th percentile 0.27-0.32); thickness 1.2-1.5 sigma^2 (outliers' 5th percentile 2.9-4.4). Of the
+    * outliers that passed (52 of 2,445 beside the box's sparse faces), all lay 3-4.5 noise deviations off the
+    * surface; within 2.5 of the plane's deviations instead of 3 kept 32 of them and 99 % of the surface points.
+    * Not in the band (kAmidSurroundings): a uniformly sampled box's corner points are candidates there, and their
+    * wider plane, across an edge, is flat enough to keep a few by chance. */
+  static constexpr double kRingFlatRatio = 0.3;
+  static constexpr double kRingThickness = 2.0;
+  static constexpr double kRingDeviations = 2.5;
+  /** A point that only that wider plane keeps needs this share of its neighbours on the surface (above xi, on
+    * their own flat plane or on a wider one): a sparse region's points pass together, points scattered in a
+    * volume one here and there. Without it, 111 of the thin plate's 12,280 outlier candidates (1 % noise, 20 %
+    * outliers) passed, most of them where the outliers' box ends (its face makes their sets half-balls, flat
+    * to 0.26 and 1.85 sigma^2 thick at the median); over the matrix (seeds 1-5) the plate at 1 % noise lost 6
+    * valid meshes and gained 5, fandisk lost one (at kRingThickness 1.75: 28 of the 40 plate and fandisk meshes
+    * at 1 % noise changed, 4 lost, 4 gained). With it 8 of those 40 changed (2 lost, 2 gained) and the sparse
+    * regions kept as much (sphere scanned 20x at 1 % noise: 3.37 -> 3.39 % removed by both filters). */
+  static constexpr double kRingSupport = 0.5;
 
   /** Clumps: a group of kept points apart from the rest (a component of the graph of their neighbour lists other
     * than the largest), of kMinClumpPoints to kClumpShare of the kept points, that fills a volume (its smallest
