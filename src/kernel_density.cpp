@@ -254,28 +254,44 @@ bool amidNeighbours (const float *xyz, std::size_t u, const std::uint32_t *nb, i
   return offset.norm () / count < KernelDensity::kAmidOffset * std::sqrt (spread / count);
 }
 
+inline Eigen::Vector3d pointOf (const float *xyz, std::size_t i)
+{
+  return Eigen::Map<const Eigen::Vector3f> (xyz + 3 * i).cast<double> ();
+}
+
+// The centroid and covariance of the points \a indices, summed in their order.
+struct Spread
+{
+  Eigen::Vector3d centroid = Eigen::Vector3d::Zero ();
+  Eigen::Matrix3d covariance = Eigen::Matrix3d::Zero ();
+};
+
+Spread spreadOf (const float *xyz, const std::vector<std::uint32_t> &indices)
+{
+  Spread s;
+  for (const std::uint32_t i : indices)
+    s.centroid += pointOf (xyz, i);
+  s.centroid /= static_cast<double> (indices.size ());
+  for (const std::uint32_t i : indices)
+  {
+    const Eigen::Vector3d d = pointOf (xyz, i) - s.centroid;
+    s.covariance.noalias () += d * d.transpose ();
+  }
+  s.covariance /= static_cast<double> (indices.size ());
+  return s;
+}
+
 // Whether point u lies on the plane of the points \a ring (sorted: the sums in one order whatever the threads)
 // and that plane is flat and thin (KernelDensity::kRingFlatRatio).
 bool onRingPlane (const float *xyz, std::size_t u, const std::vector<std::uint32_t> &ring, double sigma)
 {
   if (ring.size () < 5)
     return false;
-  auto point = [&] (std::size_t i) { return Eigen::Map<const Eigen::Vector3f> (xyz + 3 * i).cast<double> (); };
-  Eigen::Vector3d centroid = Eigen::Vector3d::Zero ();
-  for (const std::uint32_t i : ring)
-    centroid += point (i);
-  centroid /= static_cast<double> (ring.size ());
-  Eigen::Matrix3d covariance = Eigen::Matrix3d::Zero ();
-  for (const std::uint32_t i : ring)
-  {
-    const Eigen::Vector3d d = point (i) - centroid;
-    covariance.noalias () += d * d.transpose ();
-  }
-  covariance /= static_cast<double> (ring.size ());
+  const Spread spread = spreadOf (xyz, ring);
   Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig;
-  eig.computeDirect (covariance);
+  eig.computeDirect (spread.covariance);
   const Eigen::Vector3d lambda = eig.eigenvalues ().cwiseMax (0.0);
-  const double distance = std::abs (eig.eigenvectors ().col (0).dot (point (u) - centroid));
+  const double distance = std::abs (eig.eigenvectors ().col (0).dot (pointOf (xyz, u) - spread.centroid));
   return lambda[0] < KernelDensity::kRingFlatRatio * lambda[1] &&
          lambda[0] <= KernelDensity::kRingThickness * sigma * sigma &&
          distance <= KernelDensity::kRingDeviations * std::sqrt (lambda[0]);
@@ -486,20 +502,9 @@ void KernelDensity::dropVolumeClumps (std::vector<std::uint8_t> &kept) const
   // its radius 1.5 %, of 0.3 of it 3 %: beyond that a small noisy ball is a clump too).
   for (const auto &clump : members)
   {
-    auto point = [&] (std::uint32_t u) {
-      return Eigen::Map<const Eigen::Vector3f> (xyz_ + 3 * static_cast<std::size_t> (u)).cast<double> ();
-    };
-    Eigen::Vector3d centroid = Eigen::Vector3d::Zero ();
-    for (const std::uint32_t u : clump)
-      centroid += point (u);
-    centroid /= static_cast<double> (clump.size ());
-    Eigen::Matrix3d covariance = Eigen::Matrix3d::Zero ();
-    for (const std::uint32_t u : clump)
-    {
-      const Eigen::Vector3d d = point (u) - centroid;
-      covariance.noalias () += d * d.transpose ();
-    }
-    covariance /= static_cast<double> (clump.size ());
+    const Spread spread = spreadOf (xyz_, clump);
+    const Eigen::Vector3d &centroid = spread.centroid;
+    const Eigen::Matrix3d &covariance = spread.covariance;
     Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig;
     eig.computeDirect (covariance);
     const Eigen::Vector3d lambda = eig.eigenvalues ().cwiseMax (0.0);
@@ -508,7 +513,7 @@ void KernelDensity::dropVolumeClumps (std::vector<std::uint8_t> &kept) const
     const double core = 0.25 * covariance.trace ();  // (half the RMS radius) squared
     std::size_t central = 0;
     for (const std::uint32_t u : clump)
-      central += (point (u) - centroid).squaredNorm () < core;
+      central += (pointOf (xyz_, u) - centroid).squaredNorm () < core;
     if (static_cast<double> (central) >= kClumpCore * static_cast<double> (clump.size ()))
       for (const std::uint32_t u : clump)
         kept[u] = 0;
