@@ -377,7 +377,8 @@ private:
   void orientNormals ();
   void orientPoints ();
   void turnCavities (std::vector<char> &turn);
-  void measureClosedness ();
+  /** Measures closed_level and winding_surface over the groups' \a members; returns each group's probes. */
+  std::vector<std::vector<std::size_t>> measureClosedness (const std::vector<std::vector<std::size_t>> &members);
   /** Whether closed group \a g encloses \a q: its winding there beyond half its level just inside (either sign:
     * a cavity's wall is turned). */
   bool encloses (std::size_t g, const Eigen::Vector3f &q) const;
@@ -385,7 +386,10 @@ private:
   int enclosingSurfaces (const Eigen::Vector3f &q) const;
   /** Whether every closed group's winding at \a q is below kSureOutside of its level just inside. */
   bool surelyOutside (const Eigen::Vector3f &q) const;
-  bool closedGroup (int g) const { return static_cast<std::size_t> (g) < closed_level.size () && closed_level[g] > 0.0; }
+  bool closedGroup (int g) const
+  {
+    return static_cast<std::size_t> (g) < closed_level.size () && closed_level[g] > 0.0;
+  }
   /** The points of each group (indices into points). */
   std::vector<std::vector<std::size_t>> groupMembers () const;
   /** Per group, the winding just inside it if it is closed, else 0: summed over winding_surface (a subsample of
@@ -849,16 +853,16 @@ void RestrictedDelaunay::orientNormals ()
   const std::size_t groups = group_size.size ();
   if (groups < 2)
   {
-    measureClosedness ();  // (for label's votes on the hull)
+    measureClosedness (groupMembers ());  // (for label's votes on the hull)
     return;
   }
-  std::vector<int> vertex_group (n, -1);
+  std::vector<int> nearest_group (n, -1);  // per vertex but the fill vertices, its nearest point's group
   for (int v = DelaunayTetrahedralisation::kBoundingVertices; v < n; ++v)
     if (fill_scale[v] == 0.0f)
     {
       sample_index->nearest (dt.position (v).cast<float> (), 1, near);
       if (!near.empty ())
-        vertex_group[v] = point_group[near[0]];
+        nearest_group[v] = point_group[near[0]];
     }
   // The groups' relative facing across the Delaunay edges between their vertices, the nearer weighing more:
   // sum w e / sum w, e the pair's sameFacing, w = 1 / length^2.
@@ -869,7 +873,7 @@ void RestrictedDelaunay::orientNormals ()
         for (int j = i + 1; j < 4; ++j)
         {
           const int a = dt.tet (t)[i], b = dt.tet (t)[j];
-          const int ga = vertex_group[a], gb = vertex_group[b];
+          const int ga = nearest_group[a], gb = nearest_group[b];
           if (ga < 0 || gb < 0 || ga == gb)
             continue;
           const Eigen::Vector3d d = dt.position (b) - dt.position (a);
@@ -914,7 +918,7 @@ void RestrictedDelaunay::orientNormals ()
   }
   turnCavities (turn);
   for (int v = DelaunayTetrahedralisation::kBoundingVertices; v < n; ++v)
-    if (vertex_group[v] >= 0 && turn[vertex_group[v]])
+    if (nearest_group[v] >= 0 && turn[nearest_group[v]])
       normal[v] = -normal[v];
   for (std::size_t i = 0; i < points.size (); ++i)
     if (turn[point_group[i]])
@@ -968,9 +972,9 @@ std::vector<double> RestrictedDelaunay::closedLevels (const std::vector<std::vec
 
 // Which groups are closed (closed_level), and their winding subsamples, kept for carve's enclosingSurfaces and
 // label's votes on the hull.
-void RestrictedDelaunay::measureClosedness ()
+std::vector<std::vector<std::size_t>> RestrictedDelaunay::measureClosedness (
+    const std::vector<std::vector<std::size_t>> &members)
 {
-  const std::vector<std::vector<std::size_t>> members = groupMembers ();
   std::vector<std::vector<std::size_t>> surface (members.size ()), probes (members.size ());
   for (std::size_t g = 0; g < members.size (); ++g)
   {
@@ -990,6 +994,7 @@ void RestrictedDelaunay::measureClosedness ()
     winding_surface[g].assign (std::move (position), std::move (normal));
   }
   closed_level = closedLevels (members, probes);
+  return probes;
 }
 
 // A closed group faces out by its volume (orientPoints), which is right only where no other closed group
@@ -1000,15 +1005,11 @@ void RestrictedDelaunay::turnCavities (std::vector<char> &turn)
 {
   const std::size_t groups = group_size.size ();
   const std::vector<std::vector<std::size_t>> members = groupMembers ();
-  std::vector<std::vector<std::size_t>> probes (groups);
   std::vector<Eigen::AlignedBox3f> box (groups);
   for (std::size_t g = 0; g < groups; ++g)
-  {
-    probes[g] = spreadOver (members[g], kWindingProbes);
     for (const std::size_t i : members[g])
       box[g].extend (points[i]);
-  }
-  measureClosedness ();
+  const std::vector<std::vector<std::size_t>> probes = measureClosedness (members);
   for (std::size_t g = 0; g < groups; ++g)
   {
     if (closed_level[g] <= 0.0)
