@@ -407,7 +407,8 @@ private:
   void keepTopology ();
   void makeManifoldOpeningNoPocket ();
   std::vector<std::vector<int>> pockets () const;
-  void restoreAllButPlugs (const std::vector<int> &left);
+  bool restoreAllButPlugs (const std::vector<int> &left, bool keep_pinches);
+  long handlesAfterRepair ();
   bool ringGrown (int t, int i, int j, const std::vector<char> &marked) const;
   /** The tetrahedra around DT vertex \a v, each marked in star_mark with its index among them (the caller
     * clears the marks). */
@@ -1397,7 +1398,8 @@ void RestrictedDelaunay::makeManifoldOpeningNoPocket ()
 // (the hole of a ring, the gap between objects, the far side of the hull); nearer, it is a tunnel that the
 // points' planes voted open through a thin part as thick as the noise, and stays inside. Grown emptiest first,
 // the fronts meet at the narrowest point of such a tunnel. Of what the growth leaves, only the plugs of tunnels
-// stay inside (restoreAllButPlugs). Only on a closed surface, and only given the scan's noise.
+// and the groups whose return would pinch the surface stay inside (restoreAllButPlugs). Only on a closed surface,
+// and only given the scan's noise.
 void RestrictedDelaunay::keepTopology ()
 {
   const float open_space = static_cast<float> (kTunnelNoise * o.noise_deviation);
@@ -1483,7 +1485,21 @@ void RestrictedDelaunay::keepTopology ()
     }
   }
   std::sort (left.begin (), left.end ());  // the groups decided in tetrahedron order
-  restoreAllButPlugs (left);
+  // Groups whose return would pinch the surface are left to the 1-ring repair, as the votes had them, unless
+  // keeping them inside makes a surface of fewer handles: the repair mends a pinch by opening it or by closing
+  // it, and where the growth closed a tunnel the opening is the handle again (measured: the thin plate at 1 %
+  // noise, tolerance 0.0005, Euler 2 from the growth, -8 after the repair of 163 pinched edges); where the votes
+  // bridged a concave gap far from the points (fandisk, 0.5 % noise: the growth's Euler -4), the pinch is where
+  // the repair cuts the bridge.
+  const std::vector<char> grown_inside = inside;
+  if (!restoreAllButPlugs (left, true))
+    return;  // no pinch: the same labelling either way
+  const std::vector<char> without_pinches = inside;
+  const long handles_without = handlesAfterRepair ();
+  inside = grown_inside;
+  restoreAllButPlugs (left, false);
+  if (handles_without < handlesAfterRepair ())
+    inside = without_pinches;
 }
 
 // Whether a marked tetrahedron other than t has the edge of t between its corners i and j: the ring of
@@ -1529,7 +1545,38 @@ bool RestrictedDelaunay::ringGrown (int t, int i, int j, const std::vector<char>
 // of its own) or changes nothing goes back outside. The surface's Euler characteristic decides, taken over the
 // faces, edges and vertices at the group's corners with the group inside and outside: outside, a plug's is 2
 // lower (a tunnel), a bridge's 2 higher.
-void RestrictedDelaunay::restoreAllButPlugs (const std::vector<int> &left)
+namespace {
+
+// Whether the edges (pairs of vertex ids, each edge once) form one closed cycle: a vertex's link, its faces one
+// fan round it.
+bool formsOneCycle (const std::vector<std::pair<int, int>> &edges)
+{
+  if (edges.empty ())
+    return false;
+  std::unordered_map<int, std::vector<int>> next;
+  for (const auto &e : edges)
+  {
+    next[e.first].push_back (e.second);
+    next[e.second].push_back (e.first);
+  }
+  int previous = edges[0].first, current = edges[0].second;
+  std::size_t walked = 1;
+  while (current != edges[0].first && walked <= edges.size ())
+  {
+    const auto &out = next[current];
+    if (out.size () != 2)
+      return false;
+    const int following = out[0] == previous ? out[1] : out[0];
+    previous = current;
+    current = following;
+    ++walked;
+  }
+  return walked == edges.size ();
+}
+
+}  // namespace
+
+bool RestrictedDelaunay::restoreAllButPlugs (const std::vector<int> &left, bool keep_pinches)
 {
   const int m = dt.tetCapacity ();
   std::vector<int> group_of (m, -1), stamp (m, -1);
@@ -1538,7 +1585,7 @@ void RestrictedDelaunay::restoreAllButPlugs (const std::vector<int> &left)
   for (const int t : left)
     is_left[t] = 1;
   std::vector<int> members, corners, around, star_tets, plugs;
-  bool tunnel_found = false;
+  bool tunnel_found = false, pinch_kept = false;
   auto faceKey = [] (int a, int b, int c) {
     if (a > b) std::swap (a, b);
     if (b > c) std::swap (b, c);
@@ -1613,16 +1660,59 @@ void RestrictedDelaunay::restoreAllButPlugs (const std::vector<int> &left)
       return static_cast<long> (vertices.size ()) - static_cast<long> (edges.size ()) +
              static_cast<long> (faces.size ());
     };
-    // Outside, the group must join the outside, not make a bubble within the solid.
+    // Whether, with the group outside, the surface at its corners is a manifold: every edge there between two
+    // faces and every corner's faces one fan round it (the grown labelling's surface is one: the growth took
+    // simple tetrahedra only).
+    auto manifoldOutside = [&] () {
+      auto label = [&] (int t) { return t < 0 ? false : (group_of[t] == seed ? false : inside[t] != 0); };
+      std::unordered_map<std::uint64_t, int> faces_on_edge;
+      std::unordered_map<int, std::vector<std::pair<int, int>>> link;  // a corner's faces' opposite edges
+      std::set<std::array<int, 3>> faces;
+      for (const int t : around)
+        for (int f = 0; f < 4; ++f)
+        {
+          const auto &q = dt.tet (t);
+          int c[3], k = 0;
+          for (int j = 0; j < 4; ++j)
+            if (j != f)
+              c[k++] = q[j];
+          if (vertex_stamp[c[0]] != seed && vertex_stamp[c[1]] != seed && vertex_stamp[c[2]] != seed)
+            continue;
+          if (label (t) == label (dt.neighbours (t)[f]) || !faces.insert (faceKey (c[0], c[1], c[2])).second)
+            continue;
+          for (int j = 0; j < 3; ++j)
+          {
+            const int a = c[j], b = c[(j + 1) % 3], opposite = c[(j + 2) % 3];
+            if (vertex_stamp[a] == seed || vertex_stamp[b] == seed)
+              ++faces_on_edge[edgeKey (a, b)];
+            if (vertex_stamp[opposite] == seed)
+              link[opposite].push_back ({a, b});
+          }
+        }
+      for (const auto &entry : faces_on_edge)
+        if (entry.second != 2)
+          return false;
+      for (const auto &entry : link)
+        if (!formsOneCycle (entry.second))
+          return false;
+      return true;
+    };
+    // Outside, the group must join the outside, not make a bubble within the solid, nor leave the surface
+    // touching itself at an edge or a corner (measured: the 1-ring repair of such pinches opened handles, the
+    // thin plate at 1 % noise closed with Euler -8 at tolerance 0.0005 where the grown labelling's was 2).
     bool joins = false;
     for (const int t : members)
       for (const int u : dt.neighbours (t))
         joins = joins || (u >= 0 && !inside[u]);
+    if (!joins)
+      continue;
     const long change = euler (false) - euler (true);
-    if (joins && change >= 0)
+    const bool manifold = !keep_pinches || manifoldOutside ();
+    pinch_kept = pinch_kept || !manifold;
+    if (change >= 0 && manifold)
       for (const int t : members)
         inside[t] = 0;
-    else if (joins)
+    else if (manifold)
     {
       plugs.push_back (seed);
       tunnel_found = tunnel_found || change <= -2;
@@ -1639,6 +1729,55 @@ void RestrictedDelaunay::restoreAllButPlugs (const std::vector<int> &left)
       if (plug[group_of[t]])
         inside[t] = 0;
   }
+  return pinch_kept;
+}
+
+// The handles and components of the surface the 1-ring repair would make of the labelling now, as
+// 2 x components - Euler characteristic (twice the summed genus); the labelling and the repair's counts are left
+// as they were.
+long RestrictedDelaunay::handlesAfterRepair ()
+{
+  const std::vector<char> inside_before = inside, fixed_before = fixed;
+  const std::vector<std::uint8_t> flips_before = flips;
+  const std::size_t repaired = mesh.repaired_vertices, unrepaired = mesh.unrepaired_vertices;
+  makeManifoldOpeningNoPocket ();
+  extract ();
+  std::unordered_set<std::uint64_t> edges;
+  std::vector<int> root (dt.vertexCount (), -1);
+  auto find = [&] (int v) {
+    while (root[v] != v)
+      v = root[v] = root[root[v]];
+    return v;
+  };
+  long vertices = 0;
+  for (const Triangle &t : tris)
+    for (int e = 0; e < 3; ++e)
+    {
+      edges.insert (edgeKey (t[e], t[(e + 1) % 3]));
+      if (root[t[e]] < 0)
+      {
+        root[t[e]] = t[e];
+        ++vertices;
+      }
+    }
+  long components = vertices;
+  for (const Triangle &t : tris)
+    for (int e = 1; e < 3; ++e)
+    {
+      const int a = find (t[0]), b = find (t[e]);
+      if (a != b)
+      {
+        root[a] = b;
+        --components;
+      }
+    }
+  inside = inside_before;
+  fixed = fixed_before;
+  flips = flips_before;
+  mesh.repaired_vertices = repaired;
+  mesh.unrepaired_vertices = unrepaired;
+  const long euler = vertices - static_cast<long> (edges.size ()) + static_cast<long> (tris.size ());
+  return 2 * components - euler;
 }
 
 void RestrictedDelaunay::tetsAround (int v, std::vector<int> &tets) const

@@ -615,6 +615,19 @@ TEST (SphereCoverMesher, ManifoldRepairOpensNoBubble)
   expectValidWithinTolerance ("plate", 0.01, 0.2, 0.005, 1, "plate, 1 % noise, 20 % outliers, tolerance 0.005");
 }
 
+// What the growth from the empty space left goes back outside group by group; a group whose return pinches the
+// surface (an edge of four faces) was left to the 1-ring repair, which opened such pinches into handles where the
+// growth had closed the tunnels (the plate at 1 % noise, 20 % outliers, seed 3, tolerance 0.002: Euler -4, where
+// the grown labelling's was 2). Such groups stay inside when that makes fewer handles; where the votes bridged a
+// concave gap far from the points, the pinch is where the repair cuts the bridge (fandisk, 0.5 % noise, 5 %
+// outliers, seed 4, tolerance 0.001: Euler 0 with them kept inside, 2 returned).
+TEST (SphereCoverMesher, NoHandlesFromPinchesTheGrowthLeft)
+{
+  expectValidWithinTolerance ("plate", 0.01, 0.2, 0.002, 3, "plate, 1 % noise, 20 % outliers, seed 3, tolerance 0.002");
+  expectValidWithinTolerance ("fandisk", 0.005, 0.05, 0.001, 4,
+                              "fandisk, 0.5 % noise, 5 % outliers, seed 4, tolerance 0.001");
+}
+
 TEST (SphereCoverMesher, CreasePassKeepsTheTolerance)
 {
   // At light noise the normal filter sees creases on fandisk's curved parts beside its edges too; the crease

@@ -143,7 +143,8 @@ struct CoverMesh
   * vertices. Given the scan's noise (noise_deviation), a closed surface keeps the topology of the space around
   * it: the outside is grown again from the far space in, a tetrahedron at a time and only where that changes
   * no topology, except farther than 3 noise deviations from every point (a ring's hole, the gap between
-  * objects), so that a tunnel the votes open through a part as thin as the noise stays closed. Where that
+  * objects), so that a tunnel the votes open through a part as thin as the noise stays closed (what the growth
+  * left goes back outside only where the surface stays a manifold there). Where that
   * boundary is not a
   * manifold (an edge with four faces, a vertex whose faces make two fans) the labels of the cheapest
   * tetrahedra around the vertex change, the 1-rings of (16)-(18) deciding among the candidates (normal
