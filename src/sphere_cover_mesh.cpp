@@ -1627,12 +1627,11 @@ bool RestrictedDelaunay::restoreAllButPlugs (const std::vector<int> &left, bool 
         }
       }
     }
-    // The surface's faces, edges and vertices at the corners, with the group inside (as now) and outside.
-    auto euler = [&] (bool group_inside) {
+    // Calls visit (c) once for each face c[0..3) of the surface at the group's corners, with the group inside or
+    // outside; returns their number.
+    auto forEachCornerFace = [&] (bool group_inside, auto &&visit) {
       auto label = [&] (int t) { return t < 0 ? false : (group_of[t] == seed ? group_inside : inside[t] != 0); };
-      std::unordered_set<std::uint64_t> edges;
       std::set<std::array<int, 3>> faces;
-      std::unordered_set<int> vertices;
       for (const int t : around)
         for (int f = 0; f < 4; ++f)
         {
@@ -1645,50 +1644,44 @@ bool RestrictedDelaunay::restoreAllButPlugs (const std::vector<int> &left, bool 
             continue;
           if (vertex_stamp[c[0]] != seed && vertex_stamp[c[1]] != seed && vertex_stamp[c[2]] != seed)
             continue;
-          if (label (t) == label (dt.neighbours (t)[f]))
+          if (label (t) == label (dt.neighbours (t)[f]) || !faces.insert (faceKey (c[0], c[1], c[2])).second)
             continue;
-          faces.insert (faceKey (c[0], c[1], c[2]));
-          for (int j = 0; j < 3; ++j)
-          {
-            const int a = c[j], b = c[(j + 1) % 3];
-            if (vertex_stamp[a] == seed || vertex_stamp[b] == seed)
-              edges.insert (edgeKey (a, b));
-            if (vertex_stamp[a] == seed)
-              vertices.insert (a);
-          }
+          visit (c);
         }
-      return static_cast<long> (vertices.size ()) - static_cast<long> (edges.size ()) +
-             static_cast<long> (faces.size ());
+      return faces.size ();
+    };
+    // The surface's faces, edges and vertices at the corners, with the group inside (as now) and outside.
+    auto euler = [&] (bool group_inside) {
+      std::unordered_set<std::uint64_t> edges;
+      std::unordered_set<int> vertices;
+      const std::size_t faces = forEachCornerFace (group_inside, [&] (const int *c) {
+        for (int j = 0; j < 3; ++j)
+        {
+          const int a = c[j], b = c[(j + 1) % 3];
+          if (vertex_stamp[a] == seed || vertex_stamp[b] == seed)
+            edges.insert (edgeKey (a, b));
+          if (vertex_stamp[a] == seed)
+            vertices.insert (a);
+        }
+      });
+      return static_cast<long> (vertices.size ()) - static_cast<long> (edges.size ()) + static_cast<long> (faces);
     };
     // Whether, with the group outside, the surface at its corners is a manifold: every edge there between two
     // faces and every corner's faces one fan round it (the grown labelling's surface is one: the growth took
     // simple tetrahedra only).
     auto manifoldOutside = [&] () {
-      auto label = [&] (int t) { return t < 0 ? false : (group_of[t] == seed ? false : inside[t] != 0); };
       std::unordered_map<std::uint64_t, int> faces_on_edge;
       std::unordered_map<int, std::vector<std::pair<int, int>>> link;  // a corner's faces' opposite edges
-      std::set<std::array<int, 3>> faces;
-      for (const int t : around)
-        for (int f = 0; f < 4; ++f)
+      forEachCornerFace (false, [&] (const int *c) {
+        for (int j = 0; j < 3; ++j)
         {
-          const auto &q = dt.tet (t);
-          int c[3], k = 0;
-          for (int j = 0; j < 4; ++j)
-            if (j != f)
-              c[k++] = q[j];
-          if (vertex_stamp[c[0]] != seed && vertex_stamp[c[1]] != seed && vertex_stamp[c[2]] != seed)
-            continue;
-          if (label (t) == label (dt.neighbours (t)[f]) || !faces.insert (faceKey (c[0], c[1], c[2])).second)
-            continue;
-          for (int j = 0; j < 3; ++j)
-          {
-            const int a = c[j], b = c[(j + 1) % 3], opposite = c[(j + 2) % 3];
-            if (vertex_stamp[a] == seed || vertex_stamp[b] == seed)
-              ++faces_on_edge[edgeKey (a, b)];
-            if (vertex_stamp[opposite] == seed)
-              link[opposite].push_back ({a, b});
-          }
+          const int a = c[j], b = c[(j + 1) % 3], opposite = c[(j + 2) % 3];
+          if (vertex_stamp[a] == seed || vertex_stamp[b] == seed)
+            ++faces_on_edge[edgeKey (a, b)];
+          if (vertex_stamp[opposite] == seed)
+            link[opposite].push_back ({a, b});
         }
+      });
       for (const auto &entry : faces_on_edge)
         if (entry.second != 2)
           return false;
