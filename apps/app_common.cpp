@@ -263,12 +263,21 @@ MeshResult meshAndWrite (const pcl::PointCloud<PointWeighted>::ConstPtr &cloud, 
   MeshResult result;
   result.report = checkMesh (v, t);
   result.spheres = mesher.getNumberOfSpheres ();
+  result.tolerance_used = mesher.getToleranceUsed ();
   result.holes_filled = mesher.getHolesFilled ();
   result.holes_over_limit = mesher.getHolesOverLimit ();
   result.open_borders = mesher.getOpenBorders ();
   result.holes_unfilled = mesher.getHolesUnfilled ();
   saveMesh (path, v, n, t, frame);
   return result;
+}
+
+std::string describeTolerance (double asked, double used)
+{
+  if (!(used > asked * (1.0 + 1e-6)))
+    return "";
+  return "tolerance: " + text (asked) + " asked, " + text (used) +
+         " used (the shrunk points' own scatter across the surface: no sphere meets a finer one)";
 }
 
 std::string describeHoles (std::size_t filled, std::size_t over_limit, std::size_t open_borders, std::size_t unfilled)

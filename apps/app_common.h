@@ -100,12 +100,17 @@ struct MeshResult
 {
   MeshReport report;
   std::size_t spheres = 0, holes_filled = 0, holes_over_limit = 0, open_borders = 0, holes_unfilled = 0;
+  double tolerance_used = 0.0;  // times the diagonal
 };
 MeshResult meshAndWrite (const pcl::PointCloud<PointWeighted>::ConstPtr &cloud, double tolerance, int max_hole_edges,
                          double noise_deviation, const std::string &path, const UnitFrame &frame, int threads);
 
 /** "85 holes filled; open: 2 over -max_hole, 10 open borders, 1 not fillable" */
 std::string describeHoles (std::size_t filled, std::size_t over_limit, std::size_t open_borders, std::size_t unfilled);
+
+/** "tolerance: 0.0002 asked, 0.00031 used (...)" where the mesher could not go as fine as asked (the shrunk
+  * points' own scatter), else empty. */
+std::string describeTolerance (double asked, double used);
 
 /** Prints "[stage] message" progress lines on stderr, with the elapsed time. */
 void progress (const std::string &stage, const std::string &message, const Stopwatch &since);

@@ -50,6 +50,9 @@ int main (int argc, char **argv)
                  m.spheres, r.vertices, r.triangles, r.boundary_edges, r.non_manifold_edges, r.components, r.euler,
                  r.intersecting_pairs, mesh_time.seconds (),
                  app::describeHoles (m.holes_filled, m.holes_over_limit, m.open_borders, m.holes_unfilled).c_str ());
+    const std::string clamped = app::describeTolerance (tolerance, m.tolerance_used);
+    if (!clamped.empty ())
+      std::printf ("%s\n", clamped.c_str ());
     std::printf ("wrote %s\n", out.c_str ());
     return 0;
   });

@@ -103,6 +103,9 @@ int main (int argc, char **argv)
     saveMesh (out, mesh.vertices, mesh.normals, mesh.triangles, frame);
 
     const PipelineReport &r = pipeline.getReport ();
+    const std::string clamped = app::describeTolerance (p.tolerance, r.tolerance_used);
+    if (!clamped.empty ())
+      std::printf ("%s\n", clamped.c_str ());
     std::printf ("%zu points -> %zu after the filter -> %zu shrunk (%d iterations%s) -> %zu vertices, %zu triangles\n"
                  "mesh: %zu boundary edges, %zu non-manifold edges, %zu components, Euler %ld, %zu self-intersecting "
                  "pairs; %s\n"

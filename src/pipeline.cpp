@@ -194,6 +194,7 @@ TriangleMeshData Pipeline::reconstruct (const pcl::PointCloud<pcl::PointXYZ>::Co
     mesh.triangles.push_back ({static_cast<int> (poly.vertices[0]), static_cast<int> (poly.vertices[1]),
                                static_cast<int> (poly.vertices[2])});
   report_.spheres = mesher.getNumberOfSpheres ();
+  report_.tolerance_used = mesher.getToleranceUsed ();
   report_.holes_filled = mesher.getHolesFilled ();
   report_.holes_left = mesher.getHolesLeft ();
   report_.holes_over_limit = mesher.getHolesOverLimit ();

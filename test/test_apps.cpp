@@ -180,6 +180,25 @@ TEST_F (Apps, RunOnAGridAndOnDegenerateClouds)
     }
 }
 
+// A tolerance finer than the shrunk points' own scatter cannot be met: the mesher uses the scatter and the apps say
+// so; a coarse one is used as asked, silently.
+TEST_F (Apps, ToleranceBelowTheScatterIsReported)
+{
+  const std::string in = grid ("in.xyz");
+  for (const char *app : {"bayesmesh_reconstruct", "bayesmesh_mesh"})
+  {
+    const Result fine = run (app, in + " " + path ("fine.ply") + " -tolerance 0.000001");
+    ASSERT_EQ (fine.code, 0) << app << "\n" << fine.output;
+    const std::size_t at = fine.output.find ("tolerance: 1e-06 asked, ");
+    ASSERT_NE (at, std::string::npos) << app << "\n" << fine.output;
+    const double used = std::stod (fine.output.substr (at + std::string ("tolerance: 1e-06 asked, ").size ()));
+    EXPECT_GT (used, 1e-6) << app;
+    const Result coarse = run (app, in + " " + path ("coarse.ply") + " -tolerance 0.05");
+    ASSERT_EQ (coarse.code, 0) << app << "\n" << coarse.output;
+    EXPECT_EQ (coarse.output.find ("tolerance: "), std::string::npos) << app << "\n" << coarse.output;
+  }
+}
+
 TEST_F (Apps, DensityFilterCountsAreTheSameInNegativeMode)
 {
   // The grid with a few far points: -negative 1 writes the removed points, and its message counts the same kept

@@ -40,6 +40,7 @@ struct PipelineReport
   bool converged = false;
   double last_displacement = 0.0;      // the shrink's last largest move
   std::size_t spheres = 0, holes_filled = 0;
+  double tolerance_used = 0.0;         // the mesher's, times the diagonal: the one set, or the points' scatter
   std::size_t holes_left = 0;          // open loops: the three below
   std::size_t holes_over_limit = 0, open_borders = 0, holes_unfilled = 0;
   MeshReport mesh;                     // mesh_checks.h
