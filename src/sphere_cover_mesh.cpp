@@ -1545,37 +1545,6 @@ bool RestrictedDelaunay::ringGrown (int t, int i, int j, const std::vector<char>
 // of its own) or changes nothing goes back outside. The surface's Euler characteristic decides, taken over the
 // faces, edges and vertices at the group's corners with the group inside and outside: outside, a plug's is 2
 // lower (a tunnel), a bridge's 2 higher.
-namespace {
-
-// Whether the edges (pairs of vertex ids, each edge once) form one closed cycle: a vertex's link, its faces one
-// fan round it.
-bool formsOneCycle (const std::vector<std::pair<int, int>> &edges)
-{
-  if (edges.empty ())
-    return false;
-  std::unordered_map<int, std::vector<int>> next;
-  for (const auto &e : edges)
-  {
-    next[e.first].push_back (e.second);
-    next[e.second].push_back (e.first);
-  }
-  int previous = edges[0].first, current = edges[0].second;
-  std::size_t walked = 1;
-  while (current != edges[0].first && walked <= edges.size ())
-  {
-    const auto &out = next[current];
-    if (out.size () != 2)
-      return false;
-    const int following = out[0] == previous ? out[1] : out[0];
-    previous = current;
-    current = following;
-    ++walked;
-  }
-  return walked == edges.size ();
-}
-
-}  // namespace
-
 bool RestrictedDelaunay::restoreAllButPlugs (const std::vector<int> &left, bool keep_pinches)
 {
   const int m = dt.tetCapacity ();
@@ -1585,6 +1554,7 @@ bool RestrictedDelaunay::restoreAllButPlugs (const std::vector<int> &left, bool 
   for (const int t : left)
     is_left[t] = 1;
   std::vector<int> members, corners, around, star_tets, plugs;
+  Star corner_star;
   bool tunnel_found = false, pinch_kept = false;
   auto faceKey = [] (int a, int b, int c) {
     if (a > b) std::swap (a, b);
@@ -1627,11 +1597,12 @@ bool RestrictedDelaunay::restoreAllButPlugs (const std::vector<int> &left, bool 
         }
       }
     }
-    // Calls visit (c) once for each face c[0..3) of the surface at the group's corners, with the group inside or
-    // outside; returns their number.
-    auto forEachCornerFace = [&] (bool group_inside, auto &&visit) {
+    // The surface's faces, edges and vertices at the corners, with the group inside (as now) and outside.
+    auto euler = [&] (bool group_inside) {
       auto label = [&] (int t) { return t < 0 ? false : (group_of[t] == seed ? group_inside : inside[t] != 0); };
+      std::unordered_set<std::uint64_t> edges;
       std::set<std::array<int, 3>> faces;
+      std::unordered_set<int> vertices;
       for (const int t : around)
         for (int f = 0; f < 4; ++f)
         {
@@ -1644,51 +1615,35 @@ bool RestrictedDelaunay::restoreAllButPlugs (const std::vector<int> &left, bool 
             continue;
           if (vertex_stamp[c[0]] != seed && vertex_stamp[c[1]] != seed && vertex_stamp[c[2]] != seed)
             continue;
-          if (label (t) == label (dt.neighbours (t)[f]) || !faces.insert (faceKey (c[0], c[1], c[2])).second)
+          if (label (t) == label (dt.neighbours (t)[f]))
             continue;
-          visit (c);
+          faces.insert (faceKey (c[0], c[1], c[2]));
+          for (int j = 0; j < 3; ++j)
+          {
+            const int a = c[j], b = c[(j + 1) % 3];
+            if (vertex_stamp[a] == seed || vertex_stamp[b] == seed)
+              edges.insert (edgeKey (a, b));
+            if (vertex_stamp[a] == seed)
+              vertices.insert (a);
+          }
         }
-      return faces.size ();
+      return static_cast<long> (vertices.size ()) - static_cast<long> (edges.size ()) +
+             static_cast<long> (faces.size ());
     };
-    // The surface's faces, edges and vertices at the corners, with the group inside (as now) and outside.
-    auto euler = [&] (bool group_inside) {
-      std::unordered_set<std::uint64_t> edges;
-      std::unordered_set<int> vertices;
-      const std::size_t faces = forEachCornerFace (group_inside, [&] (const int *c) {
-        for (int j = 0; j < 3; ++j)
-        {
-          const int a = c[j], b = c[(j + 1) % 3];
-          if (vertex_stamp[a] == seed || vertex_stamp[b] == seed)
-            edges.insert (edgeKey (a, b));
-          if (vertex_stamp[a] == seed)
-            vertices.insert (a);
-        }
-      });
-      return static_cast<long> (vertices.size ()) - static_cast<long> (edges.size ()) + static_cast<long> (faces);
-    };
-    // Whether, with the group outside, the surface at its corners is a manifold: every edge there between two
-    // faces and every corner's faces one fan round it (the grown labelling's surface is one: the growth took
-    // simple tetrahedra only).
+    // Whether, with the group outside, the surface is a disk at each of its corners (star: the grown labelling's
+    // surface is one, the growth took simple tetrahedra only).
     auto manifoldOutside = [&] () {
-      std::unordered_map<std::uint64_t, int> faces_on_edge;
-      std::unordered_map<int, std::vector<std::pair<int, int>>> link;  // a corner's faces' opposite edges
-      forEachCornerFace (false, [&] (const int *c) {
-        for (int j = 0; j < 3; ++j)
-        {
-          const int a = c[j], b = c[(j + 1) % 3], opposite = c[(j + 2) % 3];
-          if (vertex_stamp[a] == seed || vertex_stamp[b] == seed)
-            ++faces_on_edge[edgeKey (a, b)];
-          if (vertex_stamp[opposite] == seed)
-            link[opposite].push_back ({a, b});
-        }
-      });
-      for (const auto &entry : faces_on_edge)
-        if (entry.second != 2)
-          return false;
-      for (const auto &entry : link)
-        if (!formsOneCycle (entry.second))
-          return false;
-      return true;
+      for (const int t : members)
+        inside[t] = 0;
+      bool manifold = true;
+      for (std::size_t i = 0; i < corners.size () && manifold; ++i)
+      {
+        star (corners[i], corner_star);
+        manifold = corner_star.manifold;
+      }
+      for (const int t : members)
+        inside[t] = 1;
+      return manifold;
     };
     // Outside, the group must join the outside, not make a bubble within the solid, nor leave the surface
     // touching itself at an edge or a corner (measured: the 1-ring repair of such pinches opened handles, the
