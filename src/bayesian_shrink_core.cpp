@@ -511,7 +511,8 @@ void shrinkPoints (ShrinkState &state, const std::vector<float> &densities, doub
   curvature.resize (m);
   refreshFrames ();
 
-  // Paper 2.2 and 4: points that could not move onto the surface stay sparse; the density filter takes them.
+  // Paper 2.2 and 4: points that could not move onto the surface stay sparse; the density filter takes them (but
+  // not the sheet's own sparse points: KernelDensity::keep's on_sheet).
   // Its support sets come from the graph, re-sorted at the final positions: the points moved by about the
   // noise, so the nearest kDefaultSupportSize of the graph's k are the support set a new kd-tree would find.
   start = Clock::now ();
@@ -573,7 +574,7 @@ void shrinkPoints (ShrinkState &state, const std::vector<float> &densities, doub
     KernelDensity::Decision decision = density.decide (0.0, kDefaultWidthFactor, true);
     state.final_sigma = decision.sigma;
     const std::vector<std::uint8_t> kept =
-        density.keep (decision.densities, decision.sigma, decision.mean, kDefaultThresholdRatio);
+        density.keep (decision.densities, decision.sigma, decision.mean, kDefaultThresholdRatio, nullptr, false, true);
     state.kept.assign (kept.begin (), kept.end ());
     state.final_density = std::move (decision.densities);
     state.point_to_unique = density.pointToUnique ();

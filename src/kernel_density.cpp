@@ -301,7 +301,7 @@ bool onRingPlane (const float *xyz, std::size_t u, const std::vector<std::uint32
 
 std::vector<std::uint8_t> KernelDensity::keep (const std::vector<float> &distinct_densities, double sigma,
                                               double mean, double threshold_ratio, std::size_t *sparse_kept,
-                                              bool amid_band) const
+                                              bool amid_band, bool on_sheet) const
 {
   const double threshold = threshold_ratio * mean;  // xi
   const std::size_t m = multiplicity_.size ();
@@ -320,7 +320,7 @@ std::vector<std::uint8_t> KernelDensity::keep (const std::vector<float> &distinc
   // the surface, goes as in the paper) and which are not isolated (denser than threshold_ratio x their neighbours'
   // mean: an outlier beside a sparse region is sparser than that region's points). Only they and their neighbours
   // need a plane.
-  constexpr std::uint8_t kCandidate = 1, kNeedsPlane = 2, kInBand = 4;
+  constexpr std::uint8_t kCandidate = 1, kNeedsPlane = 2, kInBand = 4, kAmongDense = 8;
   const double surroundings_limit = amid_band ? kAmidSurroundings : kSparseSurroundings;
   std::vector<std::uint8_t> role (m, 0);
   // On one thread: a candidate marks its neighbours.
@@ -330,6 +330,11 @@ std::vector<std::uint8_t> KernelDensity::keep (const std::vector<float> &distinc
     for (int j = 0; j < count; ++j)
       around += distinct_densities[nb[j]];
     const bool sparse_surroundings = around <= surroundings_limit * mean * count;
+    if (count > 0 && on_sheet && !sparse_surroundings)
+    {  // a gap in a shrunk sheet's sampling if it lies on its neighbours' plane: only its own plane is needed
+      role[u] |= kCandidate | kNeedsPlane | kAmongDense;
+      return;
+    }
     const bool isolated = !(distinct_densities[u] * count > threshold_ratio * around);
     if (count == 0 || !sparse_surroundings || isolated)
       return;
@@ -375,6 +380,11 @@ std::vector<std::uint8_t> KernelDensity::keep (const std::vector<float> &distinc
     if ((role[u] & kInBand) && !amidNeighbours (xyz_, u, nb, count, plane[plane_of[u]]))
       return;  // a border's or corner's straggler
     bool on_surface = coherent[plane_of[u]] != 0;
+    if (role[u] & kAmongDense)
+    {
+      verdict[plane_of[u]] = on_surface && amidNeighbours (xyz_, u, nb, count, plane[plane_of[u]]) ? kOnSurface : 0;
+      return;
+    }
     if (!on_surface)
     {
       // Creases and borders: the point's own neighbours span two faces (not flat), but it lies on the planes of

@@ -2409,8 +2409,10 @@ std::size_t RestrictedDelaunay::refine ()
     if (point_distance[i] > missed)
       candidates.push_back ({i, 0});
   std::vector<int> near;
-  // The local edge length at each vertex: the mean of its edges on sampled faces (a fill's own vertices carry
-  // the one they were made with).
+  // The local edge length at each vertex: the mean of its edges on sampled faces, at most its sphere's radius (a
+  // fill's own vertices carry the one they were made with). A rim vertex's few sampled edges run along the hole
+  // and are long, and the fill's first vertices inherit their mean: measured on the capless sphere, rim 1.8x the
+  // scanned part's mean edge (inner 0.85x the radius), so the fill stopped at edges twice the scanned ones.
   std::vector<float> scale (dt.vertexCount (), 0.0f);
   {
     std::vector<int> edges (dt.vertexCount (), 0);
@@ -2426,7 +2428,7 @@ std::size_t RestrictedDelaunay::refine ()
           edges[b] += 1;
         }
     for (int v = 0; v < dt.vertexCount (); ++v)
-      scale[v] = edges[v] ? scale[v] / static_cast<float> (edges[v]) : fill_scale[v];
+      scale[v] = edges[v] ? std::min (scale[v] / static_cast<float> (edges[v]), radius[v]) : fill_scale[v];
   }
   for (std::size_t f = 0; f < tris.size (); ++f)
   {

@@ -210,7 +210,8 @@ TEST (BayesianShrink, DetachedOutliersGo)
 // surface with them. Measured, seed 21: torus 1 % noise, 20 % outliers: beyond 3 deviations 0.9766, beyond 5
 // 0.9992, surface removed 0.46 % (with the shrink's k fixed at 48: 0.9808, 0.9997, 2.5 %; with the k from the
 // noise, 128 here, outliers 3-4 deviations off are shrunk onto the surface with it); box 1 % noise, 10 %
-// outliers: 0.9942, 0.9998, 1.75 % (the issue's 1 % not met there).
+// outliers: 0.9942, 0.9998, 1.75 %. Since the final filter keeps the shrunk sheet's own sparse points
+// (KernelDensity::keep's on_sheet): torus 0.9760, 0.9992, 0.15 %; box 0.9941, 0.9998, 0.78 %.
 TEST (BayesianShrink, BothFiltersTakeTheFarOutliers)
 {
   struct Case
@@ -218,7 +219,7 @@ TEST (BayesianShrink, BothFiltersTakeTheFarOutliers)
     Shape shape;
     double outliers, beyond_3, beyond_5, surface_removed;
   };
-  for (const Case &c : {Case {Shape::Torus, 0.20, 0.975, 0.998, 0.01}, Case {Shape::Box, 0.10, 0.99, 0.998, 0.02}})
+  for (const Case &c : {Case {Shape::Torus, 0.20, 0.975, 0.998, 0.01}, Case {Shape::Box, 0.10, 0.99, 0.998, 0.01}})
   {
     const auto s = sample (c.shape, 0.01, c.outliers);
     BayesianShrink<pcl::PointXYZ> shrink;
@@ -257,10 +258,11 @@ TEST (BayesianShrink, BothFiltersTakeTheFarOutliers)
 }
 
 // Issue 11, must-show 1 through both filters: a sphere sampled along a 20x ramp and a box scanned with a 20x
-// density ratio (0.3 % noise, no outliers) keep their sparse parts. Measured, seed 21: removed 1.38 % and 0.86 %
-// (1.64 % and 0.89 % before the first filter's band of KernelDensity::kAmidSurroundings), true surface farther than
-// 2 local spacings from the shrunk cloud 0.036 % and 0.150 % (worst 2.6 and 2.7 spacings); with the paper's global
-// xi alone 6.6 % and 15.8 % removed, 12 % and 76 % far (worst 11 and 178).
+// density ratio (0.3 % noise, no outliers) keep their sparse parts. Measured, seed 21: removed 0.64 % and 0.83 %
+// (1.38 % and 0.86 % before the final filter kept the shrunk sheet's own sparse points, 1.64 % and 0.89 % before
+// the first filter's band of KernelDensity::kAmidSurroundings), true surface farther than 2 local spacings from the
+// shrunk cloud 0.005 % and 0.150 % (worst 2.4 spacings both); with the paper's global xi alone 6.6 % and 15.8 %
+// removed, 12 % and 76 % far (worst 11 and 178).
 TEST (BayesianShrink, SparselySampledRegionsSurviveBothFilters)
 {
   struct Case
@@ -281,7 +283,7 @@ TEST (BayesianShrink, SparselySampledRegionsSurviveBothFilters)
     BayesianShrink<pcl::PointXYZ> shrink;
     const auto out = pipeline (s.cloud, shrink);
     const std::string what = test::shapeName (c.shape);
-    EXPECT_GE (out.size (), 0.975 * s.cloud->size ()) << what;
+    EXPECT_GE (out.size (), 0.99 * s.cloud->size ()) << what;
     auto xyz = std::make_shared<Cloud> ();
     pcl::copyPointCloud (out, *xyz);
     const test::Coverage coverage = test::surfaceCoverage (*test::syntheticTruth (c.shape), s, xyz, 20000, 3);
@@ -292,8 +294,8 @@ TEST (BayesianShrink, SparselySampledRegionsSurviveBothFilters)
 
 // The same where the sparse part's noise is about as wide as its spacing: its points' own 24 neighbours are not
 // flat there, the plane of their neighbours' neighbours is (KernelDensity::kRingFlatRatio). Sphere scanned with a
-// 20x density ratio, 1 % noise, 50,000 points, seed 21; measured: removed 2.2 %, true surface farther than 2 local
-// spacings 0.018 % (worst 2.2 spacings); before that rule 10.6 % removed, 40 % far (worst 8.1).
+// 20x density ratio, 1 % noise, 50,000 points, seed 21; measured: removed 2.0 %, true surface farther than 2 local
+// spacings 0.005 % (worst 2.1 spacings); before that rule 10.6 % removed, 40 % far (worst 8.1).
 TEST (BayesianShrink, SparseRegionAsNoisyAsItsSpacingSurvives)
 {
   test::SampleOptions o;

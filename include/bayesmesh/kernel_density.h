@@ -114,10 +114,16 @@ public:
     * number of sparse distinct points kept. With \a amid_band, a point whose neighbours' mean density is above
     * kSparseSurroundings but at most kAmidSurroundings x the mean is a candidate too, where it lies amid its
     * neighbours (kAmidOffset). Where a candidate's own neighbours are not flat (noise about as wide as the sparse
-    * region's spacing), the plane of its neighbours' neighbours decides (kRingFlatRatio). */
+    * region's spacing), the plane of its neighbours' neighbours decides (kRingFlatRatio). With \a on_sheet (the
+    * final filter, on shrunk points), a point below xi among dense neighbours is kept too where it lies on their
+    * flat plane: after the shrink a surface is a thin sheet, and the kernel the entropy picks there is about two
+    * spacings wide, so xi takes the sparsest points of the sampling's own random gaps (box, 1 % noise, 10 %
+    * outliers: both filters took 1.80 % of its surface, 0.80 % with this; in the faces' middles as much as at the
+    * edges), not just the points the
+    * shrink left detached, which lie off every sheet. */
   std::vector<std::uint8_t> keep (const std::vector<float> &distinct_densities, double sigma, double mean,
                                   double threshold_ratio, std::size_t *sparse_kept = nullptr,
-                                  bool amid_band = false) const;
+                                  bool amid_band = false, bool on_sheet = false) const;
 
   /** Where the neighbours' mean density is at most this share of the mean, the sampling there is sparse. A
     * uniformly sampled surface's borders and corners lie above it: at 0.75 their stragglers were kept and the
