@@ -254,6 +254,32 @@ bool amidNeighbours (const float *xyz, std::size_t u, const std::uint32_t *nb, i
   return offset.norm () / count < KernelDensity::kAmidOffset * std::sqrt (spread / count);
 }
 
+// Whether point u has neighbours nb[0..count) all around it on plane q: no angle between consecutive ones, seen
+// from it in the plane, wider than kSurroundedGap.
+bool surroundedByNeighbours (const float *xyz, std::size_t u, const std::uint32_t *nb, int count,
+                             const LocalPlane &q)
+{
+  const Eigen::Map<const Eigen::Vector3f> x (xyz + 3 * u), normal (q.normal);
+  const Eigen::Vector3f across = normal.unitOrthogonal (), along = normal.cross (across);
+  thread_local std::vector<double> angle;
+  angle.clear ();
+  for (int j = 0; j < count; ++j)
+  {
+    const Eigen::Vector3f d = Eigen::Map<const Eigen::Vector3f> (xyz + 3 * static_cast<std::size_t> (nb[j])) - x;
+    const double a = across.dot (d), b = along.dot (d);
+    if (a != 0.0 || b != 0.0)
+      angle.push_back (std::atan2 (b, a));
+  }
+  if (angle.size () < 3)
+    return false;
+  std::sort (angle.begin (), angle.end ());
+  const double full_turn = 2.0 * std::acos (-1.0);
+  double widest = angle.front () + full_turn - angle.back ();
+  for (std::size_t j = 1; j < angle.size (); ++j)
+    widest = std::max (widest, angle[j] - angle[j - 1]);
+  return widest < KernelDensity::kSurroundedGap * full_turn / 360.0;
+}
+
 inline Eigen::Vector3d pointOf (const float *xyz, std::size_t i)
 {
   return Eigen::Map<const Eigen::Vector3f> (xyz + 3 * i).cast<double> ();
@@ -377,7 +403,7 @@ std::vector<std::uint8_t> KernelDensity::keep (const std::vector<float> &distinc
   std::vector<std::uint8_t> verdict (planes, 0);
   forEachSelectedRow (support_, threads_, [&] (std::size_t u) { return (role[u] & kCandidate) != 0; },
                       [&] (std::size_t u, const std::uint32_t *nb, int count) {
-    if ((role[u] & kInBand) && !amidNeighbours (xyz_, u, nb, count, plane[plane_of[u]]))
+    if ((role[u] & kInBand) && !surroundedByNeighbours (xyz_, u, nb, count, plane[plane_of[u]]))
       return;  // a border's or corner's straggler
     bool on_surface = coherent[plane_of[u]] != 0;
     if (role[u] & kAmongDense)

@@ -258,8 +258,9 @@ TEST (BayesianShrink, BothFiltersTakeTheFarOutliers)
 }
 
 // Issue 11, must-show 1 through both filters: a sphere sampled along a 20x ramp and a box scanned with a 20x
-// density ratio (0.3 % noise, no outliers) keep their sparse parts. Measured, seed 21: removed 0.64 % and 0.83 %
-// (1.38 % and 0.86 % before the final filter kept the shrunk sheet's own sparse points, 1.64 % and 0.89 % before
+// density ratio (0.3 % noise, no outliers) keep their sparse parts. Measured, seed 21: removed 0.59 % and 0.81 %
+// (0.64 % and 0.83 % before the band's straggler test was the angular gap, KernelDensity::kSurroundedGap; 1.38 %
+// and 0.86 % before the final filter kept the shrunk sheet's own sparse points, 1.64 % and 0.89 % before
 // the first filter's band of KernelDensity::kAmidSurroundings), true surface farther than 2 local spacings from the
 // shrunk cloud 0.005 % and 0.150 % (worst 2.4 spacings both); with the paper's global xi alone 6.6 % and 15.8 %
 // removed, 12 % and 76 % far (worst 11 and 178).

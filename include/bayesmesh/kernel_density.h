@@ -113,14 +113,13 @@ public:
     * (kClumpShare): small groups apart from the rest that fill a volume. Sets \a sparse_kept (if given) to the
     * number of sparse distinct points kept. With \a amid_band, a point whose neighbours' mean density is above
     * kSparseSurroundings but at most kAmidSurroundings x the mean is a candidate too, where it lies amid its
-    * neighbours (kAmidOffset). Where a candidate's own neighbours are not flat (noise about as wide as the sparse
+    * neighbours (kSurroundedGap). Where a candidate's own neighbours are not flat (noise about as wide as the sparse
     * region's spacing), the plane of its neighbours' neighbours decides (kRingFlatRatio). With \a on_sheet (the
     * final filter, on shrunk points), a point below xi among dense neighbours is kept too where it lies on their
-    * flat plane: after the shrink a surface is a thin sheet, and the kernel the entropy picks there is about two
-    * spacings wide, so xi takes the sparsest points of the sampling's own random gaps (box, 1 % noise, 10 %
-    * outliers: both filters took 1.80 % of its surface, 0.80 % with this; in the faces' middles as much as at the
-    * edges), not just the points the
-    * shrink left detached, which lie off every sheet. */
+    * flat plane and amid them (kAmidOffset): after the shrink a surface is a thin sheet, and the kernel the entropy
+    * picks there is about two spacings wide, so xi takes the sparsest points of the sampling's own random gaps
+    * (box, 1 % noise, 10 % outliers: both filters took 1.80 % of its surface, 0.80 % with this; in the faces'
+    * middles as much as at the edges), not just the points the shrink left detached, which lie off every sheet. */
   std::vector<std::uint8_t> keep (const std::vector<float> &distinct_densities, double sigma, double mean,
                                   double threshold_ratio, std::size_t *sparse_kept = nullptr,
                                   bool amid_band = false, bool on_sheet = false) const;
@@ -135,14 +134,25 @@ public:
   /** The band between the sparse and the dense (keep's amid_band, the first filter's): on a sampling ramp the
     * noise tails where the density crosses xi have neighbours at 0.5-0.75 of the mean, and xi took them as it
     * keeps their likes in the denser part (the 20x sphere ramp, 0.3 % noise: 785 removed, 529 of them where the
-    * sampling is 0.1-0.3 of the way up). A border's or corner's straggler has its neighbours to one side: the
-    * in-plane offset of their centre from it is at least kAmidOffset of their in-plane RMS distance from it (a
-    * half-disk's: 0.6), and it still goes. Not in the final filter: there the band's points are stragglers the
+    * sampling is 0.1-0.3 of the way up). A border's or corner's straggler has its neighbours to one side, an angle
+    * of at least kSurroundedGap without any seen from it in their plane, and it still goes. Not in the final filter: there the band's points are stragglers the
     * shrink left (fandisk at tolerance 0.0005: 5 of its 10 matrix runs on seeds 1-5 closed with a handle, against
     * none). Keeping there only the band's points on their own flat plane (no crease rule) took 1.8 -> 0.8 % of a
     * 20x box ramp at 0.3 % noise, where the shrunk cloud's kernel is narrower than the ramp's middle spacing,
     * but fandisk at 1 % noise and 0.0005 closed with a handle on seeds 1 and 3. */
   static constexpr double kAmidSurroundings = 0.75;
+
+  /** The band's straggler test, in degrees: a half-disk's neighbours leave 180 free. Before it the band used the
+    * offset of the neighbours' centre (kAmidOffset), which a density gradient shifts too: on the 20x sphere ramp
+    * the sparsest fifth lost 1.73 % of its points, 259 of its 345 losses band points failing that test (median
+    * noise offset 2.2 deviations, on their surface), so both filters took 0.640 % of the sphere; with the gap
+    * 0.586 %. The final filter's sheet rule keeps the offset test: with the gap there it kept more (the sphere ramp
+    * 0.490 %) but the plate at 1 % noise closed with handles on 3 more of its 20 matrix runs. */
+  static constexpr double kSurroundedGap = 150.0;
+
+  /** The final filter's sheet rule (keep's on_sheet): a point lies amid its dense neighbours when the in-plane
+    * offset of their centre from it is below this share of their in-plane RMS distance from it (a half-disk's:
+    * 0.6). */
   static constexpr double kAmidOffset = 0.35;
 
   /** A plane of k nearest neighbours is flat when its smallest covariance eigenvalue is below this share of the
