@@ -135,11 +135,12 @@ public:
     * noise tails where the density crosses xi have neighbours at 0.5-0.75 of the mean, and xi took them as it
     * keeps their likes in the denser part (the 20x sphere ramp, 0.3 % noise: 785 removed, 529 of them where the
     * sampling is 0.1-0.3 of the way up). A border's or corner's straggler has its neighbours to one side, an angle
-    * of at least kSurroundedGap without any seen from it in their plane, and it still goes. Not in the final filter: there the band's points are stragglers the
-    * shrink left (fandisk at tolerance 0.0005: 5 of its 10 matrix runs on seeds 1-5 closed with a handle, against
-    * none). Keeping there only the band's points on their own flat plane (no crease rule) took 1.8 -> 0.8 % of a
-    * 20x box ramp at 0.3 % noise, where the shrunk cloud's kernel is narrower than the ramp's middle spacing,
-    * but fandisk at 1 % noise and 0.0005 closed with a handle on seeds 1 and 3. */
+    * of at least kSurroundedGap without any seen from it in their plane, and it still goes. Not in the final
+    * filter: there the band's points are stragglers the shrink left (fandisk at tolerance 0.0005: 5 of its 10
+    * matrix runs on seeds 1-5 closed with a handle, against none). Keeping there only the band's points on their
+    * own flat plane (no crease rule) took 1.8 -> 0.8 % of a 20x box ramp at 0.3 % noise, where the shrunk cloud's
+    * kernel is narrower than the ramp's middle spacing, but fandisk at 1 % noise and 0.0005 closed with a handle
+    * on seeds 1 and 3. */
   static constexpr double kAmidSurroundings = 0.75;
 
   /** The band's straggler test, in degrees: a half-disk's neighbours leave 180 free. Before it the band used the
