@@ -270,14 +270,7 @@ bool surroundedByNeighbours (const float *xyz, std::size_t u, const std::uint32_
     if (a != 0.0 || b != 0.0)
       angle.push_back (std::atan2 (b, a));
   }
-  if (angle.size () < 3)
-    return false;
-  std::sort (angle.begin (), angle.end ());
-  const double full_turn = 2.0 * std::acos (-1.0);
-  double widest = angle.front () + full_turn - angle.back ();
-  for (std::size_t j = 1; j < angle.size (); ++j)
-    widest = std::max (widest, angle[j] - angle[j - 1]);
-  return widest < KernelDensity::kSurroundedGap * full_turn / 360.0;
+  return angle.size () >= 3 && widestAngularGap (angle) < KernelDensity::kSurroundedGap * (2.0 * M_PI) / 360.0;
 }
 
 inline Eigen::Vector3d pointOf (const float *xyz, std::size_t i)

@@ -37,6 +37,17 @@ std::uint64_t mortonCode (const Eigen::Vector3d &unit)
 
 }  // namespace
 
+double widestAngularGap (std::vector<double> &angles)
+{
+  if (angles.empty ())
+    return 2.0 * M_PI;
+  std::sort (angles.begin (), angles.end ());
+  double widest = angles.front () + 2.0 * M_PI - angles.back ();
+  for (std::size_t i = 1; i < angles.size (); ++i)
+    widest = std::max (widest, angles[i] - angles[i - 1]);
+  return widest;
+}
+
 int threadCount (int requested) { return requested > 0 ? requested : omp_get_max_threads (); }
 
 void releaseFreedMemory ()

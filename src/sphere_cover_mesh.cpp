@@ -1263,11 +1263,7 @@ bool RestrictedDelaunay::nearRim (int v) const
   }
   if (angle.size () < static_cast<std::size_t> (kRimPoints))
     return true;
-  std::sort (angle.begin (), angle.end ());
-  double gap = angle.front () + 2.0 * M_PI - angle.back ();
-  for (std::size_t i = 1; i < angle.size (); ++i)
-    gap = std::max (gap, angle[i] - angle[i - 1]);
-  return gap > kRimGap;
+  return widestAngularGap (angle) > kRimGap;
 }
 
 // The outside tetrahedra joined to outside tetrahedron seed through faces, seed first, each marked 1 in

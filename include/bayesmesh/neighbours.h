@@ -364,6 +364,11 @@ private:
 void nearestTargets (const std::vector<float> &targets, const std::vector<float> &queries, int k, int threads,
                      std::vector<int> &indices, std::vector<float> &sq_distances);
 
+/** The widest angle between consecutive directions \a angles (radians, as std::atan2 gives them, in any order),
+  * the turn from the last back to the first included: how far a point's neighbours, seen from it in a plane,
+  * leave it open (a border's point: about pi). Sorts \a angles; 2 pi when there is one. */
+double widestAngularGap (std::vector<double> &angles);
+
 /** The number of threads an OpenMP region of ours uses for a user setting (0 = OpenMP's default). */
 int threadCount (int requested);
 
